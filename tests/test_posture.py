@@ -8,7 +8,7 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
-from ergotasks.exceptions import InputError
+from ergotasks.exceptions import InputError, SolverError
 from ergotasks.human import JOINT_LIMITS, HumanModel
 from ergotasks.posture.backends import get_backend, optimize_posture
 from ergotasks.posture.problem import STATE_CACHE_SIZE, PostureProblem, problem_parameters
@@ -422,6 +422,41 @@ def test_multistart_keeps_an_infeasible_start_as_is() -> None:
     problem = PostureProblem(MODEL, Q_START, wrist_distance=2.0)
     res = multistart_solve(problem, descent_step(problem), "test")
     assert res.status == "infeasible_start" and res.iterations == 0
+
+
+def failing_step(problem: PostureProblem, fail_above: float):
+    """The descent step, raising SolverError whenever the radius is above ``fail_above``."""
+    inner = descent_step(problem)
+    radii: list[float] = []
+
+    def step(state: PostureState, radius: float) -> np.ndarray:
+        radii.append(radius)
+        if radius > fail_above:
+            raise SolverError("QPError: degenerate")
+        return inner(state, radius)
+
+    return step, radii
+
+
+def test_a_failed_step_is_retried_with_a_smaller_radius(descent_problem) -> None:
+    opts = replace(FEW, initial_radius=0.2, max_radius=0.2)
+    step, radii = failing_step(descent_problem, 0.1)  # fails at 0.2, works at 0.05
+    res = trust_region_solve(descent_problem, step, "test", opts)
+    assert res.ok and res.cost_opt < descent_problem.cost(Q_START)
+    assert radii[:2] == [0.2, 0.05]
+    assert "failed step(s) retried with a smaller trust region" in res.message
+    clean = trust_region_solve(descent_problem, descent_step(descent_problem), "test", opts)
+    assert "retried" not in clean.message
+
+
+@pytest.mark.parametrize("retries", [0, 2])
+def test_a_step_that_keeps_failing_is_a_solver_failure(descent_problem, retries) -> None:
+    opts = replace(FEW, step_retries=retries)
+    step, radii = failing_step(descent_problem, 0.0)  # always fails
+    res = trust_region_solve(descent_problem, step, "test", opts)
+    assert res.status == "solver_failure" and "QPError: degenerate" in res.message
+    assert len(radii) == retries + 1
+    np.testing.assert_array_equal(res.q_opt, Q_START)
 
 
 def test_a_failure_outside_the_step_is_a_solver_failure(descent_problem) -> None:

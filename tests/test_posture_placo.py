@@ -131,24 +131,37 @@ def test_half_space_acts_on_the_absolute_configuration(solver) -> None:
     np.testing.assert_allclose(robot.state.q[7:15], q[7:15] + dq[6:14], atol=1e-12)
 
 
-def test_soft_pair_of_half_spaces_is_a_weighted_least_squares_row() -> None:
-    """gamma dq^2 (joints task, weight 2 gamma) + beta (dq - c)^2 (soft pair, rows sqrt(2 beta))
-    is minimised at dq = beta c / (gamma + beta)."""
-    robot = placo.RobotWrapper("", 0, placo_backend.placo_urdf(MODEL))
-    kin_solver = placo.KinematicsSolver(robot)
-    kin_solver.mask_fbase(True)
-    gamma, beta, c = 0.7, 1.9, 0.4
-    task = kin_solver.add_joints_task()
-    task.set_joints({name: 0.0 for name in JOINT_ORDER})
-    task.configure("posture", "soft", 2.0 * gamma)
-    col = robot.get_joint_offset("right_q3")
-    a = np.zeros((2, robot.model.nq))
-    a[0, col], a[1, col] = np.sqrt(2 * beta), -np.sqrt(2 * beta)
-    b = np.sqrt(2 * beta) * np.array([c, -c])
-    pair = kin_solver.add_joint_space_half_spaces_constraint(a, b)
-    pair.configure("pair", "soft", 1.0)
-    dq = kin_solver.solve(False)
-    assert dq[col - 1] == pytest.approx(beta * c / (gamma + beta), abs=1e-7)
+@pytest.mark.parametrize("full_row", [False, True], ids=["arm row", "both-arm row"])
+def test_gear_rows_are_weighted_least_squares_rows(full_row, rng) -> None:
+    """gamma |dq|^2 (joints task on q, weight 2 gamma) plus two gear rows (e_k + a_k . dq)^2
+    (scaled by sqrt(2 beta) as the back end does) is minimised where
+    (gamma I + beta A^T A) dq = -beta A^T e, at a posture q away from 0 (the row offsets)."""
+    backend = PlacoPostureSolver(MODEL)
+    gamma, beta = 0.7, 1.9
+    q = np.clip(rng.normal(0.0, 0.4, 8), LOWER + 0.2, UPPER - 0.2)
+    names = JOINT_ORDER if full_row else JOINT_ORDER[4:]
+    cols = slice(0, 8) if full_row else slice(4, 8)
+    a = np.zeros((2, 8))
+    a[:, cols] = rng.normal(size=(2, len(names)))
+    e = rng.normal(0.0, 0.05, 2)
+    k = np.sqrt(2.0 * beta)
+    backend.posture.set_joints(dict(zip(JOINT_ORDER, q.tolist(), strict=True)))
+    backend.posture.configure("posture", "soft", 2.0 * gamma)
+    full = backend.robot.state.q.copy()
+    full[backend.joints] = q
+    rows = [(names, (k * a[i, cols]).tolist(), k * e[i]) for i in range(2)]
+    backend._set_rows(rows, q.tolist(), full)
+    backend.robot.state.q = full
+    backend.solver.dt = 10.0  # the trust region does not bind
+    dq = backend.solver.solve(False)[backend.joints - 1]
+    expected = np.linalg.solve(gamma * np.eye(8) + beta * a.T @ a, -beta * a.T @ e)
+    np.testing.assert_allclose(dq, expected, atol=1e-7)
+    # fewer rows next time: the rows left over are zeroed (no effect at all)
+    backend._set_rows(rows[:1], q.tolist(), full)
+    backend.robot.state.q = full
+    dq = backend.solver.solve(False)[backend.joints - 1]
+    one = np.linalg.solve(gamma * np.eye(8) + beta * np.outer(a[0], a[0]), -beta * a[0] * e[0])
+    np.testing.assert_allclose(dq, one, atol=1e-7)
 
 
 def _reference_step(

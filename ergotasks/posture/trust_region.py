@@ -10,13 +10,17 @@ then the loop:
    limits;
 2. accepts it only when the *exact* cost drops and the *exact* band and limits hold; then the
    radius grows (x2, up to ``max_radius``);
-3. otherwise shrinks the radius (x1/4) and tries again from the same q.
+3. otherwise shrinks the radius (x1/4) and tries again from the same q. A step that fails
+   (the back end raises, e.g. an active-set QP solver that reports a feasible but degenerate
+   QP as infeasible) is treated the same way up to ``step_retries`` times in a row; the
+   result's message counts the retried failures.
 
 It stops when a step is shorter than ``step_tol`` or improves the cost by less than
 ``cost_tol`` (relative), when the radius falls below ``min_radius`` (``converged``), or after
 ``max_iterations`` (``max_iterations``). An infeasible start returns q_init with status
-``infeasible_start``; a back-end failure returns the best feasible iterate with status
-``solver_failure``. The loop never raises for these.
+``infeasible_start``; a back-end failure that persists (more than ``step_retries`` in a row)
+returns the best feasible iterate with status ``solver_failure``. The loop never raises for
+these.
 
 A warm start (``q_start``, e.g. the previous frame's optimum in online use) only changes the
 first iterate: it is corrected onto the band and used when it is feasible and cheaper than
@@ -78,6 +82,7 @@ class TrustRegionOptions:
     step_tol: float = 1e-8
     cost_tol: float = 1e-10
     correction_steps: int = 3
+    step_retries: int = 2
 
 
 def infeasibility_message(problem: PostureProblem) -> str | None:
@@ -164,13 +169,24 @@ def trust_region_solve(
     radius = opts.initial_radius
     status, message = "max_iterations", f"stopped after {opts.max_iterations} iterations"
     it = 0
+    failed = 0  # consecutive failed steps
+    retried = 0  # failed steps retried in all
     for it in range(1, opts.max_iterations + 1):
         state = problem.state(q)
         try:
             dq = np.asarray(step(state, radius), dtype=float)
         except ErgotasksError as exc:
-            status, message = "solver_failure", f"{backend} step failed at iteration {it}: {exc}"
-            break
+            failed += 1
+            if failed > opts.step_retries or radius * 0.25 < opts.min_radius:
+                status, message = (
+                    "solver_failure",
+                    f"{backend} step failed at iteration {it}: {exc}",
+                )
+                break
+            retried += 1
+            radius *= 0.25
+            continue
+        failed = 0
         largest = float(np.abs(dq).max()) if dq.shape == q.shape else math.nan
         if not math.isfinite(largest):  # a wrong shape, NaN or inf
             status, message = (
@@ -201,6 +217,8 @@ def trust_region_solve(
             if radius < opts.min_radius:
                 status, message = "converged", f"trust region below {opts.min_radius:g} rad"
                 break
+    if retried and status != "solver_failure":
+        message += f" ({retried} failed step(s) retried with a smaller trust region)"
     return PostureResult(
         problem, q, status, message, it, time.perf_counter() - t0, backend, tuple(history)
     )

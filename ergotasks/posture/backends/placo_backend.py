@@ -11,10 +11,9 @@ one QP of placo's :class:`placo.KinematicsSolver` on the generated human URDF
   limit set to 1 and ``solver.dt = radius``: placo imposes ``|dq_i| <= dt * v_max,i``,
   exactly the box;
 * gamma ||q - q_init||^2 is a placo joints task on the eight arm joints with target q_init;
-* the least-squares rows of the ergotasks tasks (the manipulability residuals, and the
-  smooth-max ergonomics row when ``aggregation == "smooth"``) are refreshed from Python in a
-  soft :class:`placo.JointSpaceHalfSpacesConstraint`: a pair of opposite half-spaces
-  ``a q <= c`` and ``-a q <= -c`` is a least-squares row (below);
+* the least-squares rows of the ergotasks tasks (the manipulability residuals and their
+  curvature, and the smooth-max ergonomics row when ``aggregation == "smooth"``) are
+  refreshed from Python as the rows of one soft :class:`placo.GearTask` (below);
 * the wrist band (:meth:`WristBandConstraint.compute_half_spaces`) and, with
   ``aggregation == "epigraph"``, the epigraph rows are hard half-spaces.
 
@@ -40,6 +39,18 @@ kinematic depends on them, and their position is reset before every QP):
 With ``aggregation == "smooth"`` the virtual joints are left unused (the epigraph joint is
 masked) and the smooth max enters as a Gauss-Newton least-squares row.
 
+**Least-squares rows as gear rows.** A placo gear row of target joint t and sources i with
+ratios r_i has the residual ``(q_t + dq_t) - sum_i r_i (q_i + dq_i)``. With t one of the
+virtual joints ``zz_row_00..10``, always masked (dq_t = 0), r_i = -a_i and its position set
+to ``q_t = e - a . q`` before the QP, the residual is ``e + a . dq``: any least-squares row,
+without extra QP variables. (A pair of opposite soft half-spaces ``a q <= c``, ``-a q <= -c``
+gives the same cost, but placo adds a slack variable per half-space: measured on the shared
+recording, the QP then took about 48 us instead of 24 us.) Without the slacks, placo's
+active-set solver (eiquadprog) sometimes reports a feasible but degenerate QP as infeasible
+(3 steps in about 2,800 on every seventh recording frame, e.g. at a score kink with a joint
+exactly on its breakpoint); the trust-region loop retries such a step with a smaller radius
+(:class:`~ergotasks.posture.trust_region.TrustRegionOptions` ``step_retries``).
+
 **Second-order manipulability term.** The manipulability residuals m_a - m0 stay large at the
 optimum (m0 is a reference, not a reachable target), so Gauss-Newton (which drops
 ``(m_a - m0) hess m_a``) zig-zags: about 50 iterations per posture on the shared recording,
@@ -57,10 +68,9 @@ Gauss-Newton.
   configuration after the step, ``A (q + dq) <= b``; A has ``nq`` columns (7 free-flyer ones,
   ignored). Linearised rows ``a dq <= r`` are passed as ``a q_new <= r + a q``.
 * placo's QP minimises ``1/2 x^T P x + p^T x``: a soft task ``A dq = b`` of weight w costs
-  ``w/2 ||A dq - b||^2``, a soft inequality ``a x <= c`` costs ``w/2 max(a x - c, 0)^2``
-  (through a slack), so the opposite soft pair costs ``w/2 (a x - c)^2``. To get eq. 8's
+  ``w/2 ||A dq - b||^2`` (a gear row: ``w/2`` times its residual squared). To get eq. 8's
   ``weight * ||e + J dq||^2`` the joints tasks use ``w = 2 * weight`` and the least-squares
-  rows are scaled by ``sqrt(2 * weight)`` in a constraint of weight 1 (a zero weight gives zero
+  rows are scaled by ``sqrt(2 * weight)`` in a gear task of weight 1 (a zero weight gives zero
   rows: no effect at all).
 * placo adds ``1e-8 ||x||^2`` (``problem.regularization``) to the QP.
 * ``solve(True)`` integrates the step into ``robot.state.q`` (``pinocchio.integrate``, a sum
@@ -86,6 +96,7 @@ recording (two states, one QP of about 0.05 ms, the rest Python and numpy call o
 
 from __future__ import annotations
 
+import math
 import threading
 from typing import NamedTuple
 
@@ -110,7 +121,12 @@ NAME = "placo"
 EPIGRAPH_JOINT = "zz_epigraph_t"
 KINK_SLOTS_PER_ARM = 4  # convex kinks of one arm's score modelled exactly in one QP
 KINK_JOINTS = tuple(f"zz_kink_{k}" for k in range(2 * KINK_SLOTS_PER_ARM))
-VIRTUAL_RANGE = 1.0e3  # position limit of the virtual joints [score units]
+#: Least-squares rows of one QP: per arm the manipulability gradient row and up to four
+#: curvature rows, plus the smooth-max row.
+ROW_SLOTS = 2 * (1 + 4) + 1
+ROW_JOINTS = tuple(f"zz_row_{k:02d}" for k in range(ROW_SLOTS))
+VIRTUAL_RANGE = 1.0e3  # position limit of the epigraph and kink joints [score units]
+ROW_RANGE = 1.0e9  # position limit of the row joints (they carry a row's offset, any value)
 VIRTUAL_SPEED = 1.0e9  # their "velocity" limit: the trust region does not bound them
 #: The placo back end's trust-region settings: a first radius of 0.1 rad (0.2 in the core
 #: defaults) and a relative cost tolerance of 1e-4 (1e-10). Convergence is linear near the
@@ -279,8 +295,11 @@ def placo_urdf(model: HumanModel) -> str:
     if "</robot>" not in urdf:
         raise ModelError("the generated human URDF has no closing </robot> tag")
     virtual = ""
-    for name in (EPIGRAPH_JOINT, *KINK_JOINTS):
-        lower = -VIRTUAL_RANGE if name == EPIGRAPH_JOINT else 0.0
+    for name in (EPIGRAPH_JOINT, *KINK_JOINTS, *ROW_JOINTS):
+        lower = {EPIGRAPH_JOINT: -VIRTUAL_RANGE}.get(name, 0.0)
+        upper = VIRTUAL_RANGE
+        if name in ROW_JOINTS:
+            lower, upper = -ROW_RANGE, ROW_RANGE
         virtual += (
             f'  <link name="{name}_link" />\n'
             f'  <joint name="{name}" type="prismatic">\n'
@@ -288,7 +307,7 @@ def placo_urdf(model: HumanModel) -> str:
             f'    <parent link="torso" />\n'
             f'    <child link="{name}_link" />\n'
             f'    <axis xyz="0 0 1" />\n'
-            f'    <limit lower="{lower}" upper="{VIRTUAL_RANGE}" effort="1" '
+            f'    <limit lower="{lower}" upper="{upper}" effort="1" '
             f'velocity="{VIRTUAL_SPEED}" />\n'
             f"  </joint>\n"
         )
@@ -296,6 +315,8 @@ def placo_urdf(model: HumanModel) -> str:
 
 
 _ARM = slice(7, 7 + len(JOINT_ORDER))  # the arm joints in placo's q (checked on construction)
+_LEFT_NAMES, _RIGHT_NAMES = JOINT_ORDER[:4], JOINT_ORDER[4:]
+_COLUMN = {name: i for i, name in enumerate(JOINT_ORDER)}  # column of each joint in q (8,)
 _PLUS_MINUS = np.array([[1.0], [-1.0]])
 _EYE2 = np.eye(2)
 
@@ -326,6 +347,7 @@ class PlacoPostureSolver:
         self.joints = np.array([robot.get_joint_offset(n) for n in JOINT_ORDER])
         self.epigraph = robot.get_joint_offset(EPIGRAPH_JOINT)
         self.kink_joints = np.array([robot.get_joint_offset(n) for n in KINK_JOINTS])
+        self.row_joints = [robot.get_joint_offset(n) for n in ROW_JOINTS]
         expected = tuple(range(_ARM.start, _ARM.stop))
         if tuple(self.joints) != expected:
             raise ModelError(f"placo arm joint offsets {tuple(self.joints)} are not {expected}")
@@ -359,8 +381,13 @@ class PlacoPostureSolver:
         self.epigraph_rows.configure("epigraph", "hard", 1.0)
         self.kink_rows = solver.add_joint_space_half_spaces_constraint(*self._none)
         self.kink_rows.configure("kinks", "hard", 1.0)
-        self.least_squares = solver.add_joint_space_half_spaces_constraint(*self._none)
-        self.least_squares.configure("least_squares", "soft", 1.0)
+        for name in ROW_JOINTS:
+            solver.mask_dof(name)
+        self.rows = solver.add_gear_task()
+        self.rows.configure("least_squares", "soft", 1.0)
+        for name in ROW_JOINTS:
+            self.rows.set_gear(name, JOINT_ORDER[0], 0.0)
+        self._rows_used = 0
         self._epigraph_masked = False
         self._kink_offsets = self.kink_joints.tolist()
         self._kink_masked = [False] * len(KINK_JOINTS)
@@ -415,29 +442,26 @@ class PlacoPostureSolver:
         self.band.b = np.array([d0 + eps - d + gq, d - (d0 - eps) - gq])
         if not self._epigraph_masked:
             self._epigraph(values, jac_s, q0, radius)
-        # Least-squares rows sqrt(2 w) (e + J dq), as pairs of opposite soft half-spaces.
+        # Least-squares rows sqrt(2 w) (e + J dq), as gear rows (module docstring).
         manip = problem.arm_manipulability(state, 2 if self.second_order else 1)
         scale = self._scale_beta
-        rows_ls = [(scale * manip.gradients[:, None, :] * _EYE2[:, :, None]).reshape(2, 8)]
-        err_ls = [scale * (manip.values - problem.m0)]
+        gl, gr = (scale * manip.gradients).tolist()
+        el, er = (scale * (manip.values - problem.m0)).tolist()
+        rows = [(_LEFT_NAMES, gl, el), (_RIGHT_NAMES, gr, er)]
         if self.second_order and manip.hessians is not None and problem.beta > 0:
-            curv = self._curvature_rows(manip, problem.beta, problem.m0)
-            if curv.shape[0]:
-                rows_ls.append(curv)
-                err_ls.append(np.zeros(curv.shape[0]))
+            for names, block in zip(
+                (_LEFT_NAMES, _RIGHT_NAMES),
+                self._curvature_rows(manip, problem.beta, problem.m0),
+                strict=True,
+            ):
+                rows += [(names, r, 0.0) for r in block]
         if self._epigraph_masked:  # smooth max of the two scores
             sm = smooth_max(values, problem.temperature)
             scale_s = np.sqrt(2.0 * problem.alpha)
-            rows_ls.append(scale_s * (sm.weights @ jac_s)[None, :])
-            err_ls.append(np.array([scale_s * float(sm.value)]))
-        a_ls = np.concatenate(rows_ls) if len(rows_ls) > 1 else rows_ls[0]
-        c = a_ls @ q0 - (np.concatenate(err_ls) if len(err_ls) > 1 else err_ls[0])
-        n = a_ls.shape[0]
-        ls = np.zeros((2 * n, self.nq))
-        ls[:n, _ARM] = a_ls
-        ls[n:, _ARM] = -a_ls
-        self.least_squares.A = ls
-        self.least_squares.b = np.concatenate([c, -c])
+            rows.append(
+                (JOINT_ORDER, (scale_s * (sm.weights @ jac_s)).tolist(), scale_s * float(sm.value))
+            )
+        self._set_rows(rows, q0.tolist(), full)
         self.robot.state.q = full
         self.solver.dt = float(radius)
         try:
@@ -447,21 +471,53 @@ class PlacoPostureSolver:
         return self.robot.state.q[_ARM] - q0
 
     @staticmethod
-    def _curvature_rows(manip: ArmTerms, beta: float, m0: float) -> np.ndarray:
-        """Rows R (k, 8) with R^T R the positive part of 2 beta sum_a (m_a - m0) hess m_a.
+    def _curvature_rows(manip: ArmTerms, beta: float, m0: float) -> tuple[list, list]:
+        """Per arm, rows R (k, 4) with R^T R the positive part of 2 beta (m_a - m0) hess m_a.
 
-        One symmetric eigendecomposition (LAPACK ``dsyevd``) of the block-diagonal (8, 8)
-        matrix; each eigenvalue above 1e-12 gives the row sqrt(lambda) v^T.
+        One symmetric eigendecomposition (LAPACK ``dsyevd``) of each arm's (4, 4) matrix; each
+        eigenvalue above 1e-12 gives the row sqrt(lambda) v^T (as lists of 4 floats).
         """
-        scale_l, scale_r = (2.0 * beta * (manip.values - m0)).tolist()
-        curv = np.zeros((8, 8))
-        curv[:4, :4] = scale_l * manip.hessians[0]
-        curv[4:, 4:] = scale_r * manip.hessians[1]
-        w, v, info = _dsyevd(curv)
-        if info != 0:
-            raise SolverError(f"eigendecomposition of the manipulability curvature failed ({info})")
-        keep = w > 1e-12
-        return (v[:, keep] * np.sqrt(w[keep])).T
+        out = []
+        for scale, hess in zip(
+            (2.0 * beta * (manip.values - m0)).tolist(), manip.hessians, strict=True
+        ):
+            w, v, info = _dsyevd(scale * hess)
+            if info != 0:
+                raise SolverError(
+                    f"eigendecomposition of the manipulability curvature failed ({info})"
+                )
+            out.append(
+                [
+                    [x * math.sqrt(lam) for x in vec]
+                    for lam, vec in zip(w.tolist(), v.T.tolist(), strict=True)
+                    if lam > 1e-12
+                ]
+            )
+        return out
+
+    def _set_rows(self, rows: list, q0: list[float], full: np.ndarray) -> None:
+        """Least-squares rows (joint names, coefficients a, residual e at dq = 0) as gear rows.
+
+        Gear row k, of the masked virtual joint t_k, has the residual
+        t_k - sum_i r_i (q_i + dq_i); with r_i = -a_i and t_k = e - a . q0 it is e + a . dq.
+        Rows left over from the previous step are zeroed (ratio 0 and t_k = 0).
+        """
+        if len(rows) > ROW_SLOTS:
+            raise SolverError(f"{len(rows)} least-squares rows, more than {ROW_SLOTS} slots")
+        gear = self.rows
+        for k, (names, coefs, err) in enumerate(rows):
+            target = ROW_JOINTS[k]
+            offset = 0.0
+            for name, a in zip(names, coefs, strict=True):
+                offset += a * q0[_COLUMN[name]]
+            gear.set_gear(target, names[0], -coefs[0])
+            for j in range(1, len(names)):
+                gear.add_gear(target, names[j], -coefs[j])
+            full[self.row_joints[k]] = err - offset
+        for k in range(len(rows), self._rows_used):
+            gear.set_gear(ROW_JOINTS[k], JOINT_ORDER[0], 0.0)
+            full[self.row_joints[k]] = 0.0
+        self._rows_used = len(rows)
 
     def _epigraph(self, values: np.ndarray, jac_s: np.ndarray, q0: np.ndarray, radius: float):
         """Epigraph and kink rows: s_a + g_a dq + sum_k jump_k u_k <= t + dt (both arms)."""
