@@ -66,9 +66,11 @@ NEUTRAL_POSTURE.flags.writeable = False
 #: Default start postures of :func:`multistart_solve` besides q_init.
 DEFAULT_STARTS = (NEUTRAL_POSTURE,)
 #: Iterations of an extra start before it is compared with the best optimum so far (it is then
-#: continued to convergence only if it is lower). Measured with placo on the shared recording:
-#: enough to tell the basins apart at a sixth of the cost of a full second solve.
-NEUTRAL_PROBE_ITERATIONS = 6
+#: continued to convergence only if it is lower). Measured with placo on every fifth frame of
+#: the shared recording (263 postures): 4 iterations give the same final costs as 6 (within
+#: 1e-4 relative on every posture) and tell the basins apart at about a fifth of the cost of a
+#: full second solve; 3 iterations ended higher on 22 of the 263 (by up to 0.8 %).
+NEUTRAL_PROBE_ITERATIONS = 4
 
 
 @dataclass(frozen=True)
