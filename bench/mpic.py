@@ -60,8 +60,16 @@ def min_jerk(times, duration, disp):
 
 def scenario_params(dim: int, horizon: int, **kw) -> MPICParams:
     vlim = (0.8, 0.8, 0.8, 1.0, 1.0, 1.0)[:dim]
-    base = dict(dim=dim, horizon=horizon, dt=DT, input_limit=30.0, velocity_limit=vlim,
-                tube=0.02, force_gain=1.0, time_budget_s=DT)
+    base = dict(
+        dim=dim,
+        horizon=horizon,
+        dt=DT,
+        input_limit=30.0,
+        velocity_limit=vlim,
+        tube=0.02,
+        force_gain=1.0,
+        time_budget_s=DT,
+    )
     base.update(kw)
     return MPICParams(**base)
 
@@ -100,15 +108,31 @@ def run(params: MPICParams, cross_check: bool = True) -> dict:
                     daqp = make_solver("daqp", prob, QPSettings())
                 rd = daqp.solve(l=prob.l, u=prob.u, lb=prob.lb, ub=prob.ub)
                 dq_t.append(rd.solve_time_s * 1e6)
-                du.append(float(np.max(np.abs(mpic.command_from_solution(rd.x)
-                                              - mpic.command_from_solution(mpic.last_solution)))))
+                du.append(
+                    float(
+                        np.max(
+                            np.abs(
+                                mpic.command_from_solution(rd.x)
+                                - mpic.command_from_solution(mpic.last_solution)
+                            )
+                        )
+                    )
+                )
         u = np.zeros((2, m)) if res.fallback else res.u
         acc = u + f
         pos = pos + params.dt * vel + 0.5 * params.dt**2 * acc
         vel = vel + params.dt * acc
-    return dict(px=px_t, cpu=px_cpu, dq=dq_t, du=du, step=step_t, iters=iters,
-                stats=mpic.stats,
-                n=mpic.problem.n, m=mpic.problem.m)
+    return dict(
+        px=px_t,
+        cpu=px_cpu,
+        dq=dq_t,
+        du=du,
+        step=step_t,
+        iters=iters,
+        stats=mpic.stats,
+        n=mpic.problem.n,
+        m=mpic.problem.m,
+    )
 
 
 def repeated(params: MPICParams, repeats: int = REPEATS, cross_check: bool = True) -> list:
@@ -137,10 +161,12 @@ def report(tag: str, runs: list) -> None:
     med = _median_of(runs, "px", 50)
     p99 = _median_of(runs, "px", 99)
     worst_p99 = max(np.percentile(r["px"], 99) for r in runs)
-    print(f"# {tag}: QP variables {r0['n']}, rows {r0['m']}, QP on {qp} of {steps} steps "
-          f"({len(runs)} runs), ProxSuite iterations median {np.median(iters):.0f} max "
-          f"{iters.max()}; pooled p99 {np.percentile(px_all, 99):.0f} us, worst-run p99 "
-          f"{worst_p99:.0f} us, max {px_all.max():.0f} us; fallbacks per run {fallbacks}")
+    print(
+        f"# {tag}: QP variables {r0['n']}, rows {r0['m']}, QP on {qp} of {steps} steps "
+        f"({len(runs)} runs), ProxSuite iterations median {np.median(iters):.0f} max "
+        f"{iters.max()}; pooled p99 {np.percentile(px_all, 99):.0f} us, worst-run p99 "
+        f"{worst_p99:.0f} us, max {px_all.max():.0f} us; fallbacks per run {fallbacks}"
+    )
     print(f"RESULT mpic_median_us_{tag} {med:.1f} us")
     print(f"RESULT mpic_p99_us_{tag} {p99:.1f} us")
     print(f"RESULT mpic_cpu_p99_us_{tag} {_median_of(runs, 'cpu', 99):.1f} us")
@@ -160,8 +186,15 @@ def main() -> None:
     report("N20_position", repeated(scenario_params(3, 20)))
     # The naive set-up for comparison: no move blocking, every step checked, all rows to
     # ProxSuite (no working set); no time budget, so that its closed loop is the same.
-    naive = scenario_params(6, 20, move_blocks=None, state_check="all", min_sensitivity=0.0,
-                            qp=QPSettings(working_set=None), time_budget_s=None)
+    naive = scenario_params(
+        6,
+        20,
+        move_blocks=None,
+        state_check="all",
+        min_sensitivity=0.0,
+        qp=QPSettings(working_set=None),
+        time_budget_s=None,
+    )
     report("N20_naive", repeated(naive, repeats=1))
     print(f"# total {time.perf_counter() - t0:.1f} s")
 

@@ -55,10 +55,12 @@ def main() -> None:
         rtf.append(res.summary["real_time_factor"])
         rtf_total.append(res.summary["simulated_time_s"] / res.summary["wall_time_s"])
     s = res.summary
-    print(f"# default task: status {s['status']}, max tracking {s['max_tracking_error_m']:.2e} m,"
-          f" final {s['final_position_error_m']:.2e} m, relative "
-          f"{s['max_relative_pose_error_m']:.2e} m / {s['max_relative_angle_deg']:.3f} deg, "
-          f"torque ratio {s['max_torque_ratio']:.2f}, MPIC {s['mpc_status_counts']}")
+    print(
+        f"# default task: status {s['status']}, max tracking {s['max_tracking_error_m']:.2e} m,"
+        f" final {s['final_position_error_m']:.2e} m, relative "
+        f"{s['max_relative_pose_error_m']:.2e} m / {s['max_relative_angle_deg']:.3f} deg, "
+        f"torque ratio {s['max_torque_ratio']:.2f}, MPIC {s['mpc_status_counts']}"
+    )
     print(f"RESULT sim_real_time_factor {statistics.median(rtf):.2f} x")
     print(f"RESULT sim_real_time_factor_min {min(rtf):.2f} x")
     print(f"RESULT sim_real_time_factor_whole_call {statistics.median(rtf_total):.2f} x")
@@ -68,22 +70,31 @@ def main() -> None:
     _stats("mpic_step_time_default", s["mpc_step_time_us"])
 
     # MuJoCo alone on the same scene (passive), for the breakdown.
-    scene = build_scene(robot, CoCarryConfig().box, task.object_init, robot.q_home,
-                        default_human_points(CoCarryConfig().box), grasp_solref=(0.05, 1.0))
+    scene = build_scene(
+        robot,
+        CoCarryConfig().box,
+        task.object_init,
+        robot.q_home,
+        default_human_points(CoCarryConfig().box),
+        grasp_solref=(0.05, 1.0),
+    )
     t0 = time.perf_counter()
     for _ in range(3500):
         mujoco.mj_step(scene.model, scene.data)
     print(f"RESULT sim_mj_step {1e6 * (time.perf_counter() - t0) / 3500:.1f} us")
 
     for solver in ("daqp", "proxsuite"):
-        mp = default_mpic_params(solver=solver, tube=(0.005,) * 3 + (0.05,) * 3,
-                                 velocity_limit=(0.1,) * 3 + (0.5,) * 3)
+        mp = default_mpic_params(
+            solver=solver, tube=(0.005,) * 3 + (0.05,) * 3, velocity_limit=(0.1,) * 3 + (0.5,) * 3
+        )
         cfg = CoCarryConfig(mpic=mp, disturbances=(PUSH,))
         r = run_cocarry(robot, task.object_init, task.object_target, cfg)
         rs = r.summary
-        print(f"# bounds binding ({solver}): status {rs['status']}, qp solves {rs['qp_solves']}, "
-              f"{rs['mpc_status_counts']}, max tracking {rs['max_tracking_error_m']:.4f} m, "
-              f"fallbacks {rs['fallbacks']}")
+        print(
+            f"# bounds binding ({solver}): status {rs['status']}, qp solves {rs['qp_solves']}, "
+            f"{rs['mpc_status_counts']}, max tracking {rs['max_tracking_error_m']:.4f} m, "
+            f"fallbacks {rs['fallbacks']}"
+        )
         print(f"RESULT sim_real_time_factor_bounds_{solver} {rs['real_time_factor']:.2f} x")
         _stats(f"mpic_qp_solve_time_{solver}", rs["mpc_solve_time_us"])
         _stats(f"mpic_step_time_{solver}", rs["mpc_step_time_us"])

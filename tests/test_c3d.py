@@ -49,8 +49,9 @@ def write_c3d(
     return path
 
 
-def capture(n_frames: int = 5, height: float = 1.74) -> tuple[dict[str, np.ndarray], np.ndarray,
-                                                               np.ndarray, TorsoFrame]:
+def capture(
+    n_frames: int = 5, height: float = 1.74
+) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, TorsoFrame]:
     """Joint centres (n_frames, 3) of a moving subject facing yaw 2.3 rad in a capture frame."""
     model = HumanModel.from_height(height)
     s = np.linspace(0.0, 1.0, n_frames)[:, None]
@@ -94,8 +95,10 @@ def lab_file(tmp_path: Path, invalid: tuple[tuple[int, int], ...] = ()) -> tuple
         "LSHO_back": joints["left_shoulder"] - forward,
         "RSHO_front": joints["right_shoulder"] + forward,
         "RSHO_back": joints["right_shoulder"] - forward,
-        "LELB": joints["left_elbow"], "RELB": joints["right_elbow"],
-        "LWRA": joints["left_wrist"], "RWRA": joints["right_wrist"],
+        "LELB": joints["left_elbow"],
+        "RELB": joints["right_elbow"],
+        "LWRA": joints["left_wrist"],
+        "RWRA": joints["right_wrist"],
         "HEAD": joints["left_shoulder"] + [0, 0, 0.3],
     }
     labels = list(cols)
@@ -136,8 +139,9 @@ def test_mean_of_several_markers(tmp_path: Path) -> None:
 
 def test_invalid_samples_become_nan(tmp_path: Path) -> None:
     labels = lab_file(tmp_path)[1]["labels"]
-    path, _ = lab_file(tmp_path, invalid=((labels.index("LSHO_back"), 2),
-                                          (labels.index("RWRA"), 4)))
+    path, _ = lab_file(
+        tmp_path, invalid=((labels.index("LSHO_back"), 2), (labels.index("RWRA"), 4))
+    )
     rec = read_c3d(path, LAB_MAPPING)
     bad = ~np.all(np.isfinite(rec.markers["left_shoulder"]), axis=1)
     assert bad.tolist() == [False, False, True, False, False]  # one of the two markers missing
@@ -215,16 +219,22 @@ def test_scenario_reads_a_c3d_frame(tmp_path: Path) -> None:
 def test_scenario_with_a_c3d_frame_out_of_range(tmp_path: Path) -> None:
     c3d, _ = lab_file(tmp_path)
     scenario = load(scenario_file(tmp_path, c3d, 5, LAB_MAPPING))
-    with pytest.raises(ScenarioError, match=r"subject\.recording\.frame: frame 5 out of range: "
-                                            r".* has 5 frames"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"subject\.recording\.frame: frame 5 out of range: "
+        r".* has 5 frames",
+    ):
         resolve_subject(scenario)
 
 
 def test_scenario_with_a_missing_c3d_label(tmp_path: Path) -> None:
     c3d, _ = lab_file(tmp_path)
     scenario = load(scenario_file(tmp_path, c3d, 0, dict(LAB_MAPPING, left_elbow="LELBOW")))
-    with pytest.raises(ScenarioError, match=r"subject\.recording: .*left_elbow <- LELBOW\. "
-                                            r"Available labels: LSHO_front"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"subject\.recording: .*left_elbow <- LELBOW\. "
+        r"Available labels: LSHO_front",
+    ):
         resolve_subject(scenario)
 
 
@@ -238,19 +248,27 @@ def test_scenario_with_an_invalid_c3d_frame(tmp_path: Path) -> None:
 
 def test_scenario_markers_mapping_is_validated(tmp_path: Path) -> None:
     c3d, _ = lab_file(tmp_path)
-    with pytest.raises(ScenarioError, match=r"subject\.recording\.markers\.left_hand: unknown "
-                                            r"key 'left_hand' \(did you mean"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"subject\.recording\.markers\.left_hand: unknown "
+        r"key 'left_hand' \(did you mean",
+    ):
         load(scenario_file(tmp_path, c3d, 0, dict(LAB_MAPPING, left_hand="LWRA")))
-    with pytest.raises(ScenarioError, match=r"subject\.recording\.markers\.left_elbow: must be "
-                                            r"a marker label or a non-empty list"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"subject\.recording\.markers\.left_elbow: must be "
+        r"a marker label or a non-empty list",
+    ):
         load(scenario_file(tmp_path, c3d, 0, dict(LAB_MAPPING, left_elbow=[])))
 
 
 def test_recording_frame_scenario_with_a_c3d_override(tmp_path: Path) -> None:
     path, joints = joint_labelled(tmp_path)
     scenario_path = Path(__file__).resolve().parents[1] / "scenarios" / "recording_frame.yaml"
-    scenario = load(scenario_path, {"subject.recording.file": str(path),
-                                    "subject.recording.frame": 2})
+    scenario = load(
+        scenario_path, {"subject.recording.file": str(path), "subject.recording.frame": 2}
+    )
     subject = resolve_subject(scenario)
-    np.testing.assert_allclose(subject.to_capture(subject.wrists)[1], joints["right_wrist"][2],
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        subject.to_capture(subject.wrists)[1], joints["right_wrist"][2], atol=1e-5
+    )

@@ -54,8 +54,9 @@ def displacement(dim, linear=0.4, angular=0.5):
     return d
 
 
-def closed_loop(mpic, t_end, disp, duration=1.0, force=None, force_window=(0.5, 0.8),
-                with_problems=False):
+def closed_loop(
+    mpic, t_end, disp, duration=1.0, force=None, force_window=(0.5, 0.8), with_problems=False
+):
     """Both arms as exact unit-mass double integrators driven by the MPIC (ZOH at dt).
 
     The external force acts on the plant and is measured perfectly. Returns a dict of
@@ -208,8 +209,9 @@ def test_pose_error():
 
 # ----------------------------------------------------------------------------- tasks
 def _context(n, n_u):
-    return TaskContext(RNG.normal(size=(n, n_u)), RNG.normal(size=(n, n_u)),
-                       RNG.normal(size=(n, n_u)))
+    return TaskContext(
+        RNG.normal(size=(n, n_u)), RNG.normal(size=(n, n_u)), RNG.normal(size=(n, n_u))
+    )
 
 
 def _tasks(dim):
@@ -249,8 +251,9 @@ def test_task_targets_are_the_paper_terms(dim):
     np.testing.assert_allclose(imp.target(x[None], ctx)[0], w.reshape(-1), atol=1e-12)
     rel = (e[0] - e[1], ed[0] - ed[1])
     pull = cpl.stiffness * rel[0] + cpl.damping * rel[1]
-    np.testing.assert_allclose(cpl.target(x[None], ctx)[0], np.concatenate([-pull, pull]),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        cpl.target(x[None], ctx)[0], np.concatenate([-pull, pull]), atol=1e-12
+    )
     f, fd = ctx.force[0], ctx.desired_force[0]
     s = -f + frc.force_gain.reshape(-1) * (f - fd)
     np.testing.assert_allclose(frc.target(x[None], ctx)[0], s, atol=1e-12)
@@ -269,10 +272,17 @@ def test_elimination_of_w_v_s(dim):
     best = 0.0
     for c in range(lay.n_u):
         q = [t.weight_vector[c] for t in tasks]
-        a = np.array([[math.sqrt(q[0]), 0, 0], [0, math.sqrt(q[1]), 0], [0, 0, math.sqrt(q[2])],
-                      [math.sqrt(qu[c])] * 3])
-        b = np.array([math.sqrt(q[i]) * targets[i][c] for i in range(3)]
-                     + [math.sqrt(qu[c]) * u[c]])
+        a = np.array(
+            [
+                [math.sqrt(q[0]), 0, 0],
+                [0, math.sqrt(q[1]), 0],
+                [0, 0, math.sqrt(q[2])],
+                [math.sqrt(qu[c])] * 3,
+            ]
+        )
+        b = np.array(
+            [math.sqrt(q[i]) * targets[i][c] for i in range(3)] + [math.sqrt(qu[c]) * u[c]]
+        )
         sol, *_ = np.linalg.lstsq(a, b, rcond=None)
         best += float(np.sum((a @ sol - b) ** 2))
     qeq = equivalent_weight(tasks, qu)
@@ -327,8 +337,10 @@ def _explicit_four_block(params, state, force, ref, desired=None):
     kp, kd = params.arm("stiffness").reshape(-1), params.arm("damping").reshape(-1)
     kf = params.arm("force_gain").reshape(-1)
     mass = params.arm("mass").reshape(-1)
-    qi, qc, qf, qu = (params.arm(k).reshape(-1) for k in
-                      ("weight_impedance", "weight_coupling", "weight_force", "weight_split"))
+    qi, qc, qf, qu = (
+        params.arm(k).reshape(-1)
+        for k in ("weight_impedance", "weight_coupling", "weight_force", "weight_split")
+    )
     # gains on the stacked state X = [e_l, ed_l, e_r, ed_r]
     sel_e = np.zeros((n_u, n_x))
     sel_v = np.zeros((n_u, n_x))
@@ -338,8 +350,10 @@ def _explicit_four_block(params, state, force, ref, desired=None):
             sel_v[arm * m + i, 2 * arm * m + m + i] = 1.0
     g_i = np.diag(kp) @ sel_e + np.diag(kd) @ sel_v
     cm = np.hstack([np.eye(m), -np.eye(m)])
-    g_c = cm.T @ (params.coupling_stiffness * cm) @ sel_e \
+    g_c = (
+        cm.T @ (params.coupling_stiffness * cm) @ sel_e
         + cm.T @ (params.coupling_damping * cm) @ sel_v
+    )
     f = force.reshape(-1) / mass
     fd = np.zeros(n_u) if desired is None else desired.reshape(-1) / mass
     a1, b1 = double_integrator(m, dt)
@@ -396,8 +410,10 @@ def _explicit_four_block(params, state, force, ref, desired=None):
     lo, hi = np.concatenate(lo), np.concatenate(hi)
     norm = np.linalg.norm(c, axis=1)
     c, lo, hi = c / norm[:, None], lo / norm, hi / norm
-    solver = DaqpSolver(QPProblem(hess, grad, c, lo, hi, np.full(nz, -np.inf),
-                                  np.full(nz, np.inf)), QPSettings(eps_abs=1e-12))
+    solver = DaqpSolver(
+        QPProblem(hess, grad, c, lo, hi, np.full(nz, -np.inf), np.full(nz, np.inf)),
+        QPSettings(eps_abs=1e-12),
+    )
     res = solver.solve()
     assert res.status is SolveStatus.SOLVED
     z = res.x
@@ -409,11 +425,23 @@ def _constrained_case(dim):
     """A feasible step (dt = 10 ms, N = 8) where input and velocity bounds bind."""
     n, dt = 8, 0.01
     params = MPICParams(
-        dim=dim, horizon=n, dt=dt, move_blocks=None, state_check="all", min_sensitivity=0.0,
-        constraint_mode="hard", input_limit=12.0, velocity_limit=0.4, tube=0.012,
-        force_gain=0.5, coupling_stiffness=150.0, coupling_damping=20.0,
+        dim=dim,
+        horizon=n,
+        dt=dt,
+        move_blocks=None,
+        state_check="all",
+        min_sensitivity=0.0,
+        constraint_mode="hard",
+        input_limit=12.0,
+        velocity_limit=0.4,
+        tube=0.012,
+        force_gain=0.5,
+        coupling_stiffness=150.0,
+        coupling_damping=20.0,
         weight_impedance=RNG.uniform(0.5, 2, size=(2, dim)),
-        weight_coupling=RNG.uniform(0.5, 2, size=dim), weight_force=1.5, weight_split=0.7,
+        weight_coupling=RNG.uniform(0.5, 2, size=dim),
+        weight_force=1.5,
+        weight_split=0.7,
     )
     state = np.zeros((2, 2 * dim))
     state[0, :3] = [-0.01, -0.005, 0.0]
@@ -434,7 +462,8 @@ def _constrained_case(dim):
 def test_explicit_four_block_qp_equals_eliminated_form(dim, solver):
     params, state, force, ref = _constrained_case(dim)
     params = dataclasses.replace(
-        params, solver=solver,
+        params,
+        solver=solver,
         qp=QPSettings(eps_abs=1e-12, duality_gap=1e-13, working_set=None),
     )
     u_explicit, n_active = _explicit_four_block(params, state, force, ref)
@@ -453,8 +482,9 @@ def test_soft_constraints_equal_hard_when_feasible(dim):
     params, state, force, ref = _constrained_case(dim)
     qp = QPSettings(eps_abs=1e-12, working_set=None)
     hard = MPIC(dataclasses.replace(params, solver="daqp", qp=qp))
-    soft = MPIC(dataclasses.replace(params, solver="daqp", qp=qp, constraint_mode="soft",
-                                    soft_penalty=1e3))
+    soft = MPIC(
+        dataclasses.replace(params, solver="daqp", qp=qp, constraint_mode="soft", soft_penalty=1e3)
+    )
     r_hard = hard.step(0.0, state, force, ref)
     r_soft = soft.step(0.0, state, force, ref)
     assert r_soft.active_bounds.violation == pytest.approx(0.0, abs=1e-10)
@@ -468,16 +498,30 @@ def test_no_active_bound_reproduces_impedance_law(horizon, scalar_weights):
     dim = 3
     w = (lambda: 2.0) if scalar_weights else (lambda: RNG.uniform(0.2, 5.0, size=(2, dim)))
     params = MPICParams(
-        dim=dim, horizon=horizon, dt=0.01, move_blocks=None, state_check="all",
-        min_sensitivity=0.0, constraint_mode="hard", input_limit=1e3, velocity_limit=1e2,
-        tube=1e2, force_gain=0.4, weight_impedance=w(), weight_coupling=w(), weight_force=w(),
-        weight_split=w(), fast_paths=False, solver="proxsuite",
+        dim=dim,
+        horizon=horizon,
+        dt=0.01,
+        move_blocks=None,
+        state_check="all",
+        min_sensitivity=0.0,
+        constraint_mode="hard",
+        input_limit=1e3,
+        velocity_limit=1e2,
+        tube=1e2,
+        force_gain=0.4,
+        weight_impedance=w(),
+        weight_coupling=w(),
+        weight_force=w(),
+        weight_split=w(),
+        fast_paths=False,
+        solver="proxsuite",
         qp=QPSettings(eps_abs=1e-12, working_set=None),
     )
     state = RNG.normal(scale=0.02, size=(2, 2 * dim))
     force = RNG.normal(scale=2.0, size=(2, dim))
-    ref = ReferenceWindow(RNG.normal(size=(horizon + 1, 2, dim)),
-                          RNG.normal(size=(horizon, 2, dim)))
+    ref = ReferenceWindow(
+        RNG.normal(size=(horizon + 1, 2, dim)), RNG.normal(size=(horizon, 2, dim))
+    )
     mpic = MPIC(params)
     res = mpic.step(0.0, state, force, ref, with_plan=True)
     assert res.status is SolveStatus.SOLVED  # the QP was solved, not skipped
@@ -511,8 +555,9 @@ def test_closed_loop_bounds_bind_and_hold(bounded_run):
     # the pushed arm stays near the tube (soft: small violation), 6 cm without the MPC
     assert np.max(np.abs(run["errors"][:, 0, :3])) < 0.02 * 1.5
     assert mpic.stats.steps == len(results)
-    assert mpic.stats.qp_solves == sum(r.status in (SolveStatus.SOLVED, SolveStatus.OVER_TIME)
-                                       for r in results)
+    assert mpic.stats.qp_solves == sum(
+        r.status in (SolveStatus.SOLVED, SolveStatus.OVER_TIME) for r in results
+    )
 
 
 def test_proxsuite_matches_daqp_on_closed_loop_qps(bounded_run):
@@ -567,8 +612,7 @@ def test_compliant_push_settles_at_impedance_offset(dim):
     params = MPICParams(dim=dim, horizon=10, dt=1e-3, force_gain=1.0, coupling=False)
     push = np.zeros((2, dim))
     push[0, 0] = 20.0
-    run = closed_loop(MPIC(params), 1.2, np.zeros((2, dim)), force=push,
-                      force_window=(0.0, 10.0))
+    run = closed_loop(MPIC(params), 1.2, np.zeros((2, dim)), force=push, force_window=(0.0, 10.0))
     assert run["errors"][-1, 0, 0] == pytest.approx(20.0 / 400.0, rel=1e-3)
 
 
@@ -577,11 +621,18 @@ def test_coupling_reduces_relative_error():
     push = np.array([[20.0, -8.0, 5.0], [0.0, 0.0, 0.0]])
     worst = {}
     for coupling in (True, False):
-        params = MPICParams(dim=3, horizon=20, dt=0.01, force_gain=1.0, coupling=coupling,
-                            stiffness=400.0, damping=40.0, coupling_stiffness=800.0,
-                            coupling_damping=80.0)
-        run = closed_loop(MPIC(params), 1.0, np.zeros((2, 3)), force=push,
-                          force_window=(0.1, 0.6))
+        params = MPICParams(
+            dim=3,
+            horizon=20,
+            dt=0.01,
+            force_gain=1.0,
+            coupling=coupling,
+            stiffness=400.0,
+            damping=40.0,
+            coupling_stiffness=800.0,
+            coupling_damping=80.0,
+        )
+        run = closed_loop(MPIC(params), 1.0, np.zeros((2, 3)), force=push, force_window=(0.1, 0.6))
         rel = run["errors"][:, 0] - run["errors"][:, 1]
         worst[coupling] = float(np.max(np.linalg.norm(rel, axis=1)))
     assert worst[False] >= 3.0 * worst[True]
@@ -620,13 +671,22 @@ def test_fallback_on_time_budget():
 def test_saturated_fast_path_is_the_qp_optimum():
     """Only the box on u_0 binds: the clipped law is returned without a QP and equals it."""
     dim = 3
-    common = dict(dim=dim, horizon=5, dt=0.05, move_blocks=None, coupling=False,
-                  input_limit=5.0, velocity_limit=5.0, tube=1.0)
+    common = dict(
+        dim=dim,
+        horizon=5,
+        dt=0.05,
+        move_blocks=None,
+        coupling=False,
+        input_limit=5.0,
+        velocity_limit=5.0,
+        tube=1.0,
+    )
     state = np.zeros((2, 2 * dim))
     state[0, dim] = 0.25  # u*_0 = -10, beyond the limit; u*_1 is back inside
     fast = MPIC(MPICParams(**common)).step(0.0, state)
-    slow = MPIC(MPICParams(**common, fast_paths=False,
-                           qp=QPSettings(eps_abs=1e-11))).step(0.0, state)
+    slow = MPIC(MPICParams(**common, fast_paths=False, qp=QPSettings(eps_abs=1e-11))).step(
+        0.0, state
+    )
     assert fast.status is SolveStatus.SATURATED and slow.status is SolveStatus.SOLVED
     assert fast.active_bounds.input_now[0, 0] == -1
     assert fast.u[0, 0] == pytest.approx(-5.0)
@@ -636,10 +696,15 @@ def test_saturated_fast_path_is_the_qp_optimum():
 def test_qp_problem_validation():
     h = np.eye(2)
     with pytest.raises(InputError):
-        QPProblem(h, np.zeros(3), np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(2),
-                  np.zeros(2))
+        QPProblem(
+            h, np.zeros(3), np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(2), np.zeros(2)
+        )
     with pytest.raises(InputError):
-        make_solver("nope", QPProblem(h, np.zeros(2), np.zeros((0, 2)), np.zeros(0),
-                                      np.zeros(0), -np.ones(2), np.ones(2)))
+        make_solver(
+            "nope",
+            QPProblem(
+                h, np.zeros(2), np.zeros((0, 2)), np.zeros(0), np.zeros(0), -np.ones(2), np.ones(2)
+            ),
+        )
     with pytest.raises(InputError):
         QPSettings(max_iter=0)

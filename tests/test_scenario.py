@@ -88,9 +88,18 @@ def load_shipped(path: Path, csv: Path):
 def test_every_expected_scenario_is_shipped() -> None:
     names = {p.stem for p in SHIPPED}
     expected = {
-        "default", "recording_frame", "hhc_side_table_a", "hhc_side_table_b",
-        "hhc_side_table_c", "hhc_wooden_screen", "hhc_logistics_box_15kg", "hrc_box_I_A",
-        "hrc_box_II_A", "hrc_box_III_A", "hrc_side_table", "hrc_corner_table",
+        "default",
+        "recording_frame",
+        "hhc_side_table_a",
+        "hhc_side_table_b",
+        "hhc_side_table_c",
+        "hhc_wooden_screen",
+        "hhc_logistics_box_15kg",
+        "hrc_box_I_A",
+        "hrc_box_II_A",
+        "hrc_box_III_A",
+        "hrc_side_table",
+        "hrc_corner_table",
     }
     assert expected <= names
 
@@ -122,7 +131,8 @@ def test_shipped_scenario_resolves_consistently(path: Path, synthetic_csv: Path)
     # Robot hands are the object pose times the robot grasps.
     for i, side in enumerate(("left", "right")):
         np.testing.assert_allclose(
-            scene.robot_ee_init[i], scene.object_pose @ scene.robot_grasps.side(side).matrix,
+            scene.robot_ee_init[i],
+            scene.object_pose @ scene.robot_grasps.side(side).matrix,
             atol=1e-12,
         )
     # The object is above the floor and in front of the human, the robot beyond it.
@@ -145,8 +155,7 @@ def curi():
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
-def test_shipped_scenario_robot_hands_are_reachable(path: Path, synthetic_csv: Path,
-                                                    curi) -> None:
+def test_shipped_scenario_robot_hands_are_reachable(path: Path, synthetic_csv: Path, curi) -> None:
     from ergotasks.robot.ik import solve_ik as robot_ik
 
     scene = resolve(load_shipped(path, synthetic_csv))
@@ -197,11 +206,13 @@ def test_markers_subject_maps_back_to_its_markers() -> None:
     pts = subj.points()
     for side in ("left", "right"):
         np.testing.assert_allclose(
-            subj.to_capture(pts[side].wrist), scenario.subject.markers[f"{side}_wrist"],
+            subj.to_capture(pts[side].wrist),
+            scenario.subject.markers[f"{side}_wrist"],
             atol=1e-4,
         )
         np.testing.assert_allclose(
-            subj.to_capture(pts[side].elbow), scenario.subject.markers[f"{side}_elbow"],
+            subj.to_capture(pts[side].elbow),
+            scenario.subject.markers[f"{side}_elbow"],
             atol=1e-4,
         )
     # The markers were made from a 1.88 m model: its lengths and shoulder height come back.
@@ -256,8 +267,11 @@ def test_defaults_of_a_minimal_scenario() -> None:
 
 
 def test_ints_become_floats_and_exponents_are_numbers() -> None:
-    s = loads(scenario_text({"object.mass": 3, "controller.dt": "PLACEHOLDER"}).replace(
-        "PLACEHOLDER", "1e-2"))
+    s = loads(
+        scenario_text({"object.mass": 3, "controller.dt": "PLACEHOLDER"}).replace(
+            "PLACEHOLDER", "1e-2"
+        )
+    )
     assert isinstance(s.object.mass, float) and s.object.mass == 3.0
     assert s.controller.dt == pytest.approx(0.01)
     assert all(isinstance(v, float) for v in s.object.size)
@@ -276,11 +290,23 @@ def test_load_direction_is_normalised() -> None:
 
 
 def test_disturbances_are_typed_and_sorted() -> None:
-    s = loads(scenario_text({"simulation.disturbances": [
-        {"type": "qp_timeout", "time": 3.0, "duration": 0.1},
-        {"type": "push", "time": 1, "duration": 0.2, "target": "object", "force": [0, 0, -5]},
-        {"type": "load_share", "time": 2.0, "share": 0.8},
-    ]}))
+    s = loads(
+        scenario_text(
+            {
+                "simulation.disturbances": [
+                    {"type": "qp_timeout", "time": 3.0, "duration": 0.1},
+                    {
+                        "type": "push",
+                        "time": 1,
+                        "duration": 0.2,
+                        "target": "object",
+                        "force": [0, 0, -5],
+                    },
+                    {"type": "load_share", "time": 2.0, "share": 0.8},
+                ]
+            }
+        )
+    )
     types = [d.type for d in s.simulation.disturbances]
     assert types == ["push", "load_share", "qp_timeout"]
     assert s.simulation.disturbances[0].force == (0.0, 0.0, -5.0)
@@ -288,13 +314,20 @@ def test_disturbances_are_typed_and_sorted() -> None:
 
 
 def test_parameter_helpers_build_the_library_objects() -> None:
-    s = loads(scenario_text({"controller.gains": {"stiffness": [100, 100, 100, 10, 10, 10]},
-                             "controller.bounds": {"u_max": 50}}))
+    s = loads(
+        scenario_text(
+            {
+                "controller.gains": {"stiffness": [100, 100, 100, 10, 10, 10]},
+                "controller.bounds": {"u_max": 50},
+            }
+        )
+    )
     from robots.curi.build import CuriParams
 
     params = CuriParams(**s.robot.curi_params_kwargs())
     assert params.torso_position == pytest.approx((1.2, 0.0, 0.0))
     from ergotasks.control import mpic
+
     kwargs = s.controller.mpic_params_kwargs()
     mp = mpic.MPICParams(**kwargs)
     assert mp.horizon == 20
@@ -304,87 +337,205 @@ def test_parameter_helpers_build_the_library_objects() -> None:
 
 # ------------------------------------------------------------------------------ malformed files
 MALFORMED = [
-    ("unknown_key_suggestion", scenario_text({"object.mas": 3}),
-     "object.mas: unknown key 'mas' (did you mean 'mass'?)"),
-    ("unknown_section_suggestion", scenario_text({"optimisation": {}}),
-     "did you mean 'optimization'?"),
-    ("wrong_type", scenario_text({"object.mass": "heavy"}),
-     "object.mass: must be a number (kg), got 'heavy' (a string)"),
+    (
+        "unknown_key_suggestion",
+        scenario_text({"object.mas": 3}),
+        "object.mas: unknown key 'mas' (did you mean 'mass'?)",
+    ),
+    (
+        "unknown_section_suggestion",
+        scenario_text({"optimisation": {}}),
+        "did you mean 'optimization'?",
+    ),
+    (
+        "wrong_type",
+        scenario_text({"object.mass": "heavy"}),
+        "object.mass: must be a number (kg), got 'heavy' (a string)",
+    ),
     ("negative_mass", scenario_text({"object.mass": -3}), "object.mass: must be a number > 0 kg"),
-    ("height_zero", scenario_text({"subject.height": 0}),
-     "subject.height: must be a number in [0.5, 2.5] m, got 0"),
-    ("eps_negative", scenario_text({"optimization.eps": -0.01}),
-     "optimization.eps: must be a number >= 0 m, got -0.01"),
-    ("robot_grasp_off_object", scenario_text({"object.robot_grasps": {
-        "left": {"position": [0.5, -0.2, 0.0]}, "right": {"position": [0.2, 0.2, 0.0]}}}),
-     "object.robot_grasps.left: grasp point off the object"),
-    ("human_grasp_off_object", scenario_text({"object.human_grasps.left": [-0.22, 0.4, 0.0]}),
-     "object.human_grasps.left: grasp point off the object"),
-    ("bad_variant", scenario_text({"optimization.variant": "papr"}),
-     "optimization.variant: must be one of paper, linear, banded, got 'papr' (did you mean"),
-    ("two_subject_kinds", scenario_text({"subject.markers": {"left_wrist": [0, 0, 0]}}),
-     "subject: two subject kinds at once (height and markers)"),
-    ("missing_file", scenario_text({"subject": {"recording": {"file": "nope.csv", "frame": 0}}}),
-     "subject.recording.file: recording file not found"),
-    ("yaml_syntax_line", "subject:\n  height: 1.74\n object: [\n",
-     "bad.yaml:3:2: YAML syntax error"),
+    (
+        "height_zero",
+        scenario_text({"subject.height": 0}),
+        "subject.height: must be a number in [0.5, 2.5] m, got 0",
+    ),
+    (
+        "eps_negative",
+        scenario_text({"optimization.eps": -0.01}),
+        "optimization.eps: must be a number >= 0 m, got -0.01",
+    ),
+    (
+        "robot_grasp_off_object",
+        scenario_text(
+            {
+                "object.robot_grasps": {
+                    "left": {"position": [0.5, -0.2, 0.0]},
+                    "right": {"position": [0.2, 0.2, 0.0]},
+                }
+            }
+        ),
+        "object.robot_grasps.left: grasp point off the object",
+    ),
+    (
+        "human_grasp_off_object",
+        scenario_text({"object.human_grasps.left": [-0.22, 0.4, 0.0]}),
+        "object.human_grasps.left: grasp point off the object",
+    ),
+    (
+        "bad_variant",
+        scenario_text({"optimization.variant": "papr"}),
+        "optimization.variant: must be one of paper, linear, banded, got 'papr' (did you mean",
+    ),
+    (
+        "two_subject_kinds",
+        scenario_text({"subject.markers": {"left_wrist": [0, 0, 0]}}),
+        "subject: two subject kinds at once (height and markers)",
+    ),
+    (
+        "missing_file",
+        scenario_text({"subject": {"recording": {"file": "nope.csv", "frame": 0}}}),
+        "subject.recording.file: recording file not found",
+    ),
+    (
+        "yaml_syntax_line",
+        "subject:\n  height: 1.74\n object: [\n",
+        "bad.yaml:3:2: YAML syntax error",
+    ),
     ("top_level_list", "- subject\n- object\n", "the top level must be a mapping of sections"),
     ("empty_file", "", "empty scenario"),
-    ("horizon_zero", scenario_text({"controller.horizon": 0}),
-     "controller.horizon: must be an integer >= 1, got 0"),
-    ("horizon_float", scenario_text({"controller.horizon": 2.5}),
-     "controller.horizon: must be an integer, got 2.5"),
-    ("bool_as_number", scenario_text({"object.mass": True}),
-     "object.mass: must be a number (kg), got true (a boolean)"),
-    ("zero_load_direction", scenario_text({"optimization.load_direction": [0, 0, 0]}),
-     "optimization.load_direction: the load direction must be a non-zero vector"),
-    ("unknown_disturbance", scenario_text({"simulation.disturbances": [
-        {"type": "shove", "time": 1.0}]}),
-     "simulation.disturbances[0].type: unknown disturbance type 'shove'; valid types: push"),
-    ("disturbance_after_end", scenario_text({
-        "simulation.duration": 2.0,
-        "simulation.disturbances": [{"type": "qp_timeout", "time": 3.0, "duration": 0.1}]}),
-     "simulation.disturbances[0].time: 3 s is not before the end of the simulation"),
-    ("duplicate_key", "subject:\n  height: 1.74\n  height: 1.80\n",
-     "bad.yaml:3: duplicate key 'height' (first on line 2)"),
-    ("joint_angle_out_of_limits", scenario_text({"subject.joint_angles_deg": {
-        "left": [0, 0, 0, 80], "right": [0, 0, 0, 0]}}),
-     "subject.joint_angles_deg.left: q4 = 80 deg is outside its joint limits [-90, 60] deg"),
-    ("joint_angles_without_height", scenario_text({"subject": {"joint_angles_deg": {
-        "left": [0, 0, 0, 0], "right": [0, 0, 0, 0]}}}), "needs subject.height"),
-    ("size_two_numbers", scenario_text({"object.size": [0.6, 0.4]}),
-     "object.size: must be a list of 3 numbers (m), got 2 items"),
-    ("size_zero_edge", scenario_text({"object.size": [0.6, 0.4, 0]}),
-     "object.size[2]: must be a number > 0 m, got 0"),
-    ("load_share_above_one", scenario_text({"object.human_load_share": 1.5}),
-     "object.human_load_share: must be a number in [0, 1], got 1.5"),
+    (
+        "horizon_zero",
+        scenario_text({"controller.horizon": 0}),
+        "controller.horizon: must be an integer >= 1, got 0",
+    ),
+    (
+        "horizon_float",
+        scenario_text({"controller.horizon": 2.5}),
+        "controller.horizon: must be an integer, got 2.5",
+    ),
+    (
+        "bool_as_number",
+        scenario_text({"object.mass": True}),
+        "object.mass: must be a number (kg), got true (a boolean)",
+    ),
+    (
+        "zero_load_direction",
+        scenario_text({"optimization.load_direction": [0, 0, 0]}),
+        "optimization.load_direction: the load direction must be a non-zero vector",
+    ),
+    (
+        "unknown_disturbance",
+        scenario_text({"simulation.disturbances": [{"type": "shove", "time": 1.0}]}),
+        "simulation.disturbances[0].type: unknown disturbance type 'shove'; valid types: push",
+    ),
+    (
+        "disturbance_after_end",
+        scenario_text(
+            {
+                "simulation.duration": 2.0,
+                "simulation.disturbances": [{"type": "qp_timeout", "time": 3.0, "duration": 0.1}],
+            }
+        ),
+        "simulation.disturbances[0].time: 3 s is not before the end of the simulation",
+    ),
+    (
+        "duplicate_key",
+        "subject:\n  height: 1.74\n  height: 1.80\n",
+        "bad.yaml:3: duplicate key 'height' (first on line 2)",
+    ),
+    (
+        "joint_angle_out_of_limits",
+        scenario_text({"subject.joint_angles_deg": {"left": [0, 0, 0, 80], "right": [0, 0, 0, 0]}}),
+        "subject.joint_angles_deg.left: q4 = 80 deg is outside its joint limits [-90, 60] deg",
+    ),
+    (
+        "joint_angles_without_height",
+        scenario_text(
+            {"subject": {"joint_angles_deg": {"left": [0, 0, 0, 0], "right": [0, 0, 0, 0]}}}
+        ),
+        "needs subject.height",
+    ),
+    (
+        "size_two_numbers",
+        scenario_text({"object.size": [0.6, 0.4]}),
+        "object.size: must be a list of 3 numbers (m), got 2 items",
+    ),
+    (
+        "size_zero_edge",
+        scenario_text({"object.size": [0.6, 0.4, 0]}),
+        "object.size[2]: must be a number > 0 m, got 0",
+    ),
+    (
+        "load_share_above_one",
+        scenario_text({"object.human_load_share": 1.5}),
+        "object.human_load_share: must be a number in [0, 1], got 1.5",
+    ),
     ("missing_subject", scenario_text({"subject": DELETE}), "subject: required key missing"),
-    ("null_file_without_override", scenario_text({"subject": {"recording": {
-        "file": None, "frame": 0}}}), "takes its recording from the command line"),
-    ("controller_faster_than_sim", scenario_text({"controller.dt": 0.0001}),
-     "controller.dt: 0.0001 s is shorter than simulation.dt 0.001 s"),
-    ("two_orientations", scenario_text({"object.pose": {
-        "position": [0.5, 0, 1.2], "rpy": [0, 0, 0], "quaternion_wxyz": [1, 0, 0, 0]}}),
-     "object.pose.quaternion_wxyz: give the orientation once"),
-    ("zero_quaternion", scenario_text({"object.pose": {
-        "position": [0.5, 0, 1.2], "quaternion_wxyz": [0, 0, 0, 0]}}),
-     "must be a non-zero quaternion"),
-    ("bad_shape", scenario_text({"object.shape": "sphere"}),
-     "object.shape: must be one of box, table, corner_table, screen, got 'sphere'"),
-    ("bad_backend", scenario_text({"optimization.backend": "ipopt"}),
-     "optimization.backend: must be one of placo, mink, reference"),
-    ("up_with_height", scenario_text({"subject.up": [0, 1, 0]}),
-     "subject.up: only for markers or recording subjects"),
-    ("ee_init_without_orientation", scenario_text({"robot.ee_init": {
-        "left": {"position": [0.8, -0.2, 1.3]}, "right": {"position": [0.8, 0.2, 1.3]}}}),
-     "robot.ee_init.left: needs an orientation"),
+    (
+        "null_file_without_override",
+        scenario_text({"subject": {"recording": {"file": None, "frame": 0}}}),
+        "takes its recording from the command line",
+    ),
+    (
+        "controller_faster_than_sim",
+        scenario_text({"controller.dt": 0.0001}),
+        "controller.dt: 0.0001 s is shorter than simulation.dt 0.001 s",
+    ),
+    (
+        "two_orientations",
+        scenario_text(
+            {
+                "object.pose": {
+                    "position": [0.5, 0, 1.2],
+                    "rpy": [0, 0, 0],
+                    "quaternion_wxyz": [1, 0, 0, 0],
+                }
+            }
+        ),
+        "object.pose.quaternion_wxyz: give the orientation once",
+    ),
+    (
+        "zero_quaternion",
+        scenario_text(
+            {"object.pose": {"position": [0.5, 0, 1.2], "quaternion_wxyz": [0, 0, 0, 0]}}
+        ),
+        "must be a non-zero quaternion",
+    ),
+    (
+        "bad_shape",
+        scenario_text({"object.shape": "sphere"}),
+        "object.shape: must be one of box, table, corner_table, screen, got 'sphere'",
+    ),
+    (
+        "bad_backend",
+        scenario_text({"optimization.backend": "ipopt"}),
+        "optimization.backend: must be one of placo, mink, reference",
+    ),
+    (
+        "up_with_height",
+        scenario_text({"subject.up": [0, 1, 0]}),
+        "subject.up: only for markers or recording subjects",
+    ),
+    (
+        "ee_init_without_orientation",
+        scenario_text(
+            {
+                "robot.ee_init": {
+                    "left": {"position": [0.8, -0.2, 1.3]},
+                    "right": {"position": [0.8, 0.2, 1.3]},
+                }
+            }
+        ),
+        "robot.ee_init.left: needs an orientation",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("text", "fragment"), [c[1:] for c in MALFORMED],
-                         ids=[c[0] for c in MALFORMED])
-def test_malformed_scenario_is_rejected(text: str, fragment: str, tmp_path: Path,
-                                        monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize(
+    ("text", "fragment"), [c[1:] for c in MALFORMED], ids=[c[0] for c in MALFORMED]
+)
+def test_malformed_scenario_is_rejected(
+    text: str, fragment: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ScenarioError) as err:
         loads(text, "bad.yaml")
@@ -404,21 +555,27 @@ def test_error_names_the_line_of_the_key() -> None:
 
 
 def _csv_scenario(csv: Path, **recording) -> str:
-    return scenario_text({"subject": {"recording": {"file": str(csv), **recording}},
-                          "object.human_grasps": DELETE, "object.size": [0.8, 0.9, 0.8]})
+    return scenario_text(
+        {
+            "subject": {"recording": {"file": str(csv), **recording}},
+            "object.human_grasps": DELETE,
+            "object.size": [0.8, 0.9, 0.8],
+        }
+    )
 
 
 RESOLVE_ERRORS = [
     ("frame_out_of_range", {"frame": 5000}, "subject.recording.frame: frame 5000 out of range"),
-    ("negative_frame_out_of_range", {"frame": -721},
-     "frame -721 out of range: "),
+    ("negative_frame_out_of_range", {"frame": -721}, "frame -721 out of range: "),
 ]
 
 
-@pytest.mark.parametrize(("recording", "fragment"), [c[1:] for c in RESOLVE_ERRORS],
-                         ids=[c[0] for c in RESOLVE_ERRORS])
-def test_recording_frame_errors_at_resolve(recording: dict, fragment: str,
-                                           synthetic_csv: Path) -> None:
+@pytest.mark.parametrize(
+    ("recording", "fragment"), [c[1:] for c in RESOLVE_ERRORS], ids=[c[0] for c in RESOLVE_ERRORS]
+)
+def test_recording_frame_errors_at_resolve(
+    recording: dict, fragment: str, synthetic_csv: Path
+) -> None:
     scenario = loads(_csv_scenario(synthetic_csv, **recording), "bad.yaml")
     with pytest.raises(ScenarioError, match=re.escape(fragment)):
         resolve(scenario)
@@ -439,26 +596,37 @@ def test_recording_subject_reproduces_the_generating_angles(synthetic_csv: Path)
 
 
 def test_human_grasps_that_do_not_fit_the_wrists() -> None:
-    s = loads(scenario_text({"object.human_grasps": {"left": [-0.2, 0.2, 0.0],
-                                                     "right": [-0.2, -0.2, 0.0]}}), "bad.yaml")
-    with pytest.raises(ScenarioError, match="grasp points are 0.400 m apart but the initial "
-                                            "wrists are 0.502 m apart"):
+    s = loads(
+        scenario_text(
+            {"object.human_grasps": {"left": [-0.2, 0.2, 0.0], "right": [-0.2, -0.2, 0.0]}}
+        ),
+        "bad.yaml",
+    )
+    with pytest.raises(
+        ScenarioError,
+        match="grasp points are 0.400 m apart but the initial wrists are 0.502 m apart",
+    ):
         resolve(s)
 
 
 def test_given_pose_far_from_the_wrists() -> None:
     s = loads(scenario_text({"object.pose": {"position": [0.8, 0.0, 1.3]}}), "bad.yaml")
-    with pytest.raises(ScenarioError, match=r"object\.human_grasps\.left: the grasp point, placed "
-                                            "by the object pose, is"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"object\.human_grasps\.left: the grasp point, placed "
+        "by the object pose, is",
+    ):
         resolve(s)
 
 
 def test_unreachable_markers() -> None:
     # Elbow bent backwards: the wrist behind the upper arm needs q4 < -90 deg.
     markers = {
-        "left_shoulder": [0, 0.2, 1.4], "left_elbow": [0, 0.2, 1.1],
+        "left_shoulder": [0, 0.2, 1.4],
+        "left_elbow": [0, 0.2, 1.1],
         "left_wrist": [-0.25, 0.2, 1.0],
-        "right_shoulder": [0, -0.2, 1.4], "right_elbow": [0, -0.2, 1.1],
+        "right_shoulder": [0, -0.2, 1.4],
+        "right_elbow": [0, -0.2, 1.1],
         "right_wrist": [0.25, -0.2, 1.1],
     }
     s = loads(scenario_text({"subject": {"markers": markers}}), "bad.yaml")
@@ -468,9 +636,18 @@ def test_unreachable_markers() -> None:
 
 def test_robot_hands_and_grasps_that_disagree() -> None:
     hand = {"position": [2.0, 0.0, 1.3], "rpy": [0, 0, 0]}
-    s = loads(scenario_text({"object.robot_grasps": {"left": {"position": [0.2, -0.2, 0.0]},
-                                                     "right": {"position": [0.2, 0.2, 0.0]}},
-                             "robot.ee_init": {"left": hand, "right": hand}}), "bad.yaml")
+    s = loads(
+        scenario_text(
+            {
+                "object.robot_grasps": {
+                    "left": {"position": [0.2, -0.2, 0.0]},
+                    "right": {"position": [0.2, 0.2, 0.0]},
+                },
+                "robot.ee_init": {"left": hand, "right": hand},
+            }
+        ),
+        "bad.yaml",
+    )
     with pytest.raises(ScenarioError, match=r"robot\.ee_init\.left: disagrees with"):
         resolve(s)
 
@@ -488,8 +665,9 @@ def test_given_pose_gives_human_grasps_at_the_wrists() -> None:
     pose = {"position": base.object_pose[:3, 3].tolist(), "rpy": [0.0, 0.0, 0.0]}
     scene = resolve(loads(scenario_text({"object.pose": pose, "object.human_grasps": DELETE})))
     np.testing.assert_allclose(scene.human_grasps_world(), scene.wrists, atol=1e-12)
-    np.testing.assert_allclose(scene.human_grasps.as_array(), base.human_grasps.as_array(),
-                               atol=2 * HUMAN_GRASP_MISMATCH)
+    np.testing.assert_allclose(
+        scene.human_grasps.as_array(), base.human_grasps.as_array(), atol=2 * HUMAN_GRASP_MISMATCH
+    )
 
 
 def test_derived_pose_turns_the_grasp_vector_onto_the_wrists() -> None:
@@ -504,13 +682,18 @@ def test_derived_pose_turns_the_grasp_vector_onto_the_wrists() -> None:
 
 def test_robot_grasps_derived_from_given_hands() -> None:
     base = resolve(loads(scenario_text()))
-    hands = {side: {"position": ee[:3, 3].tolist(),
-                    "quaternion_wxyz": list(quaternion_from_rotation(ee[:3, :3]))}
-             for side, ee in zip(("left", "right"), base.robot_ee_init, strict=True)}
+    hands = {
+        side: {
+            "position": ee[:3, 3].tolist(),
+            "quaternion_wxyz": list(quaternion_from_rotation(ee[:3, :3])),
+        }
+        for side, ee in zip(("left", "right"), base.robot_ee_init, strict=True)
+    }
     scene = resolve(loads(scenario_text({"robot.ee_init": hands})))
     for side in ("left", "right"):
-        np.testing.assert_allclose(scene.robot_grasps.side(side).matrix,
-                                   base.robot_grasps.side(side).matrix, atol=1e-9)
+        np.testing.assert_allclose(
+            scene.robot_grasps.side(side).matrix, base.robot_grasps.side(side).matrix, atol=1e-9
+        )
 
 
 def test_default_robot_grasps_face_into_the_object() -> None:
@@ -531,8 +714,9 @@ def test_tables_are_held_at_the_top() -> None:
 
 
 # ------------------------------------------------------------------------------ overrides
-def test_override_relative_path_is_relative_to_cwd(synthetic_csv: Path,
-                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+def test_override_relative_path_is_relative_to_cwd(
+    synthetic_csv: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(synthetic_csv.parent)
     s = load(SCENARIOS / "recording_frame.yaml", {RECORDING_KEY: synthetic_csv.name})
     assert isinstance(s.subject, RecordingSubject)
@@ -541,14 +725,20 @@ def test_override_relative_path_is_relative_to_cwd(synthetic_csv: Path,
     assert dict(s.overrides) == {RECORDING_KEY: synthetic_csv.name}
 
 
-def test_file_path_is_relative_to_the_scenario_file(synthetic_csv: Path, tmp_path: Path,
-                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+def test_file_path_is_relative_to_the_scenario_file(
+    synthetic_csv: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     (tmp_path / "data").mkdir()
     (tmp_path / "scn").mkdir()
     shutil.copy(synthetic_csv, tmp_path / "data" / "rec.csv")
-    (tmp_path / "scn" / "s.yaml").write_text(scenario_text({
-        "subject": {"recording": {"file": "../data/rec.csv", "frame": 1}},
-        "object.human_grasps": DELETE}))
+    (tmp_path / "scn" / "s.yaml").write_text(
+        scenario_text(
+            {
+                "subject": {"recording": {"file": "../data/rec.csv", "frame": 1}},
+                "object.human_grasps": DELETE,
+            }
+        )
+    )
     monkeypatch.chdir(synthetic_csv.parent)  # not where the file is
     s = load(tmp_path / "scn" / "s.yaml")
     assert s.subject.file == (tmp_path / "data" / "rec.csv").resolve()
@@ -567,8 +757,11 @@ def test_override_of_another_kind_is_two_kinds() -> None:
 
 
 def test_override_with_unknown_key_is_rejected() -> None:
-    with pytest.raises(ScenarioError, match=r"controller\.horizn: unknown key 'horizn' \(did "
-                                            r"you mean 'horizon'\?\)"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"controller\.horizn: unknown key 'horizn' \(did "
+        r"you mean 'horizon'\?\)",
+    ):
         load(SCENARIOS / "default.yaml", {"controller.horizn": 5})
 
 
@@ -577,13 +770,16 @@ def test_override_through_a_scalar_is_rejected() -> None:
         load(SCENARIOS / "default.yaml", {"name.x": 5})
 
 
-@pytest.mark.parametrize(("text", "key", "value"), [
-    ("controller.horizon=10", "controller.horizon", 10),
-    ("simulation.enabled=false", "simulation.enabled", False),
-    ("controller.dt=1e-3", "controller.dt", 1e-3),
-    ("subject.recording.file=run.c3d", "subject.recording.file", "run.c3d"),
-    ("optimization.load_direction=[0, 0, -1]", "optimization.load_direction", [0, 0, -1]),
-])
+@pytest.mark.parametrize(
+    ("text", "key", "value"),
+    [
+        ("controller.horizon=10", "controller.horizon", 10),
+        ("simulation.enabled=false", "simulation.enabled", False),
+        ("controller.dt=1e-3", "controller.dt", 1e-3),
+        ("subject.recording.file=run.c3d", "subject.recording.file", "run.c3d"),
+        ("optimization.load_direction=[0, 0, -1]", "optimization.load_direction", [0, 0, -1]),
+    ],
+)
 def test_parse_override(text: str, key: str, value: object) -> None:
     assert parse_override(text) == (key, value)
 
@@ -615,8 +811,9 @@ def test_quaternion_round_trip(rng: np.random.Generator) -> None:
     # Near 180 degrees (trace -1) the other branches of the method are used.
     for axis in np.eye(3):
         rot = Rotation.from_rotvec(np.pi * axis).as_matrix()
-        np.testing.assert_allclose(rotation_from_quaternion(quaternion_from_rotation(rot)), rot,
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            rotation_from_quaternion(quaternion_from_rotation(rot)), rot, atol=1e-12
+        )
 
 
 def test_pose_matrix_round_trip() -> None:
@@ -627,6 +824,9 @@ def test_pose_matrix_round_trip() -> None:
 
 
 def test_quaternion_is_normalised_on_reading() -> None:
-    s = loads(scenario_text({"object.pose": {"position": [0.5649, 0, 1.328],
-                                             "quaternion_wxyz": [2, 0, 0, 0]}}))
+    s = loads(
+        scenario_text(
+            {"object.pose": {"position": [0.5649, 0, 1.328], "quaternion_wxyz": [2, 0, 0, 0]}}
+        )
+    )
     assert s.object.pose.quaternion_wxyz == (1.0, 0.0, 0.0, 0.0)

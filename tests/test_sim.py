@@ -77,11 +77,13 @@ def pushed(curi: CuriModel, task) -> dict[bool, CoCarryResult]:
 
 def test_box_inertia_is_that_of_a_solid_box() -> None:
     box = BoxObject(size=(0.4, 0.3, 0.2), mass=6.0)
-    np.testing.assert_allclose(box.principal_inertia,
-                               [0.5 * (0.09 + 0.04), 0.5 * (0.16 + 0.04), 0.5 * (0.16 + 0.09)])
+    np.testing.assert_allclose(
+        box.principal_inertia, [0.5 * (0.09 + 0.04), 0.5 * (0.16 + 0.04), 0.5 * (0.16 + 0.09)]
+    )
     assert box.weight == pytest.approx(6.0 * 9.81)
-    np.testing.assert_array_equal(BoxObject(inertia=(0.1, 0.2, 0.25)).principal_inertia,
-                                  [0.1, 0.2, 0.25])
+    np.testing.assert_array_equal(
+        BoxObject(inertia=(0.1, 0.2, 0.25)).principal_inertia, [0.1, 0.2, 0.25]
+    )
 
 
 @pytest.mark.parametrize(
@@ -104,13 +106,19 @@ def test_bad_box_raises(kwargs: dict, match: str) -> None:
     "kwargs, match",
     [
         ({"kind": "shove", "start": 0.0, "duration": 1.0}, "kind"),
-        ({"kind": "push", "start": 0.0, "duration": 1.0, "target": "head", "force": (1, 0, 0)},
-         "target"),
+        (
+            {"kind": "push", "start": 0.0, "duration": 1.0, "target": "head", "force": (1, 0, 0)},
+            "target",
+        ),
         ({"kind": "push", "start": 0.0, "duration": 1.0, "target": "left"}, "force"),
-        ({"kind": "push", "start": -1.0, "duration": 1.0, "target": "left", "force": (1, 0, 0)},
-         "start"),
-        ({"kind": "push", "start": 0.0, "duration": 0.0, "target": "left", "force": (1, 0, 0)},
-         "duration"),
+        (
+            {"kind": "push", "start": -1.0, "duration": 1.0, "target": "left", "force": (1, 0, 0)},
+            "start",
+        ),
+        (
+            {"kind": "push", "start": 0.0, "duration": 0.0, "target": "left", "force": (1, 0, 0)},
+            "duration",
+        ),
         ({"kind": "load_share", "start": 0.0, "duration": 1.0, "share": 1.5}, "share"),
         ({"kind": "load_share", "start": 0.0, "duration": 1.0}, "share"),
         ({"kind": "qp_timeout", "start": 0.0, "duration": 1.0, "share": 0.5}, "no share"),
@@ -201,8 +209,9 @@ def _hold_statically(curi: CuriModel, scene, applied: np.ndarray, steps: int = 6
 def test_wrist_wrenches_balance_the_box_statically(curi: CuriModel, source: str) -> None:
     """At rest, the wrenches on the hands equal the box's load (weight + an applied wrench)."""
     box = BoxObject()
-    scene = build_scene(curi, box, default_object_pose(curi, box), curi.q_home,
-                        default_human_points(box))
+    scene = build_scene(
+        curi, box, default_object_pose(curi, box), curi.q_home, default_human_points(box)
+    )
     applied = np.array([3.0, -2.0, 0.4 * box.weight, 0.2, -0.3, 0.1])
     _hold_statically(curi, scene, applied)
     d = scene.data
@@ -211,21 +220,24 @@ def test_wrist_wrenches_balance_the_box_statically(curi: CuriModel, source: str)
     load = np.array([0.0, 0.0, -box.weight]) + applied[:3]
     np.testing.assert_allclose(w[:, :3].sum(axis=0), load, atol=0.02)
     com = d.xipos[scene.object_body]
-    moment = sum(np.cross(d.site_xpos[scene.ee_site[a]] - com, w[a, :3]) + w[a, 3:]
-                 for a in range(2))
+    moment = sum(
+        np.cross(d.site_xpos[scene.ee_site[a]] - com, w[a, :3]) + w[a, 3:] for a in range(2)
+    )
     np.testing.assert_allclose(moment, applied[3:], atol=0.01)
 
 
 def test_fast_wrist_wrenches_equal_the_written_out_formula(curi: CuriModel) -> None:
     box = BoxObject()
-    scene = build_scene(curi, box, default_object_pose(curi, box), curi.q_home,
-                        default_human_points(box))
+    scene = build_scene(
+        curi, box, default_object_pose(curi, box), curi.q_home, default_human_points(box)
+    )
     rng = np.random.default_rng(3)
     for _ in range(5):
         scene.data.ctrl[:] = rng.normal(scale=3.0, size=scene.data.ctrl.shape)
         mujoco.mj_step(scene.model, scene.data)
-        np.testing.assert_allclose(scene.wrist_wrenches(), scene.wrist_wrenches_reference(),
-                                   atol=1e-10)
+        np.testing.assert_allclose(
+            scene.wrist_wrenches(), scene.wrist_wrenches_reference(), atol=1e-10
+        )
 
 
 # ---------------------------------------------------------------------------- reference and law
@@ -235,8 +247,14 @@ def test_object_min_jerk_matches_min_jerk_reference(task, rng: np.random.Generat
     inv = np.linalg.inv(task.targets.transform)  # X_opt = T X_init
     ee1 = (task.targets.ee_left, task.targets.ee_right)
     ee0 = tuple(inv @ e for e in ee1)
-    ref = MinJerkReference(ee0, ee1, 3.0, object_init=task.object_init,
-                           object_target=task.object_target, start_time=0.2)
+    ref = MinJerkReference(
+        ee0,
+        ee1,
+        3.0,
+        object_init=task.object_init,
+        object_target=task.object_target,
+        start_time=0.2,
+    )
     twin = ObjectMinJerk(task.object_init, task.object_target, ee0, 3.0, 0.2)
     times = np.concatenate([[0.0, 0.2, 3.2, 4.0], rng.uniform(0.0, 3.5, N_RANDOM)])
     got = twin.sample(times)
@@ -250,13 +268,17 @@ def test_object_min_jerk_matches_min_jerk_reference(task, rng: np.random.Generat
             np.testing.assert_allclose(got.acceleration[k, a], fs.acceleration, atol=1e-12)
 
 
-@pytest.mark.parametrize("params", [
-    default_mpic_params(),
-    default_mpic_params(force_gain=0.4, coupling=False, mass=(2.0, 2.0, 2.0, 0.1, 0.1, 0.1)),
-    default_mpic_params(force_feedback=False),
-])
-def test_servo_law_equals_the_mpic_impedance_law(params: MPICParams,
-                                                 rng: np.random.Generator) -> None:
+@pytest.mark.parametrize(
+    "params",
+    [
+        default_mpic_params(),
+        default_mpic_params(force_gain=0.4, coupling=False, mass=(2.0, 2.0, 2.0, 0.1, 0.1, 0.1)),
+        default_mpic_params(force_feedback=False),
+    ],
+)
+def test_servo_law_equals_the_mpic_impedance_law(
+    params: MPICParams, rng: np.random.Generator
+) -> None:
     mpic = MPIC(params)
     law = _ServoLaw(mpic)
     for _ in range(N_RANDOM):
@@ -268,8 +290,10 @@ def test_servo_law_equals_the_mpic_impedance_law(params: MPICParams,
 
 
 def _random_pose(rng: np.random.Generator) -> np.ndarray:
-    return make_pose(Rotation.random(random_state=rng.integers(1 << 31)).as_matrix(),
-                     rng.normal(scale=0.3, size=3))
+    return make_pose(
+        Rotation.random(random_state=rng.integers(1 << 31)).as_matrix(),
+        rng.normal(scale=0.3, size=3),
+    )
 
 
 def _moved(pose: np.ndarray, dp: np.ndarray, dth: np.ndarray) -> np.ndarray:
@@ -277,7 +301,8 @@ def _moved(pose: np.ndarray, dp: np.ndarray, dth: np.ndarray) -> np.ndarray:
 
 
 def test_rigid_collaborative_matrix_is_the_jacobian_of_the_relative_pose(
-        rng: np.random.Generator) -> None:
+    rng: np.random.Generator,
+) -> None:
     """C delta equals the first-order change of X_l^-1 X_r (left-frame, rotated to world)."""
     eps = 1e-6
     for _ in range(N_RANDOM):
@@ -392,7 +417,8 @@ def test_default_transfer_reaches_the_target(nominal: CoCarryResult, task) -> No
     # the box really moved: ~11 cm and 10 deg
     moved = nominal.object_pose[-1, :3, 3] - nominal.object_pose[0, :3, 3]
     assert np.linalg.norm(moved) == pytest.approx(
-        np.linalg.norm(task.object_target[:3, 3] - task.object_init[:3, 3]), abs=5e-3)
+        np.linalg.norm(task.object_target[:3, 3] - task.object_init[:3, 3]), abs=5e-3
+    )
 
 
 def test_default_transfer_records_the_human(nominal: CoCarryResult, task) -> None:
@@ -435,8 +461,9 @@ def test_arm_push_is_rejected_within_the_limits(pushed: dict[bool, CoCarryResult
     ],
     ids=["push_object", "load_share", "qp_timeout"],
 )
-def test_disturbance_ends_at_the_target(curi: CuriModel, task, disturbance: Disturbance,
-                                        fallbacks: int) -> None:
+def test_disturbance_ends_at_the_target(
+    curi: CuriModel, task, disturbance: Disturbance, fallbacks: int
+) -> None:
     res = _run(curi, task, CoCarryConfig(disturbances=(disturbance,)))
     s = res.summary
     assert res.ok, res.status
@@ -488,23 +515,25 @@ def test_torque_clipping_is_counted_and_enforced(curi: CuriModel, task) -> None:
 @pytest.fixture(scope="module")
 def bounded(curi: CuriModel, task) -> CoCarryResult:
     """ARM_PUSH with a 5 mm tube and 0.1 m/s velocity bound: the QP binds in the loop."""
-    mp = default_mpic_params(tube=(0.005,) * 3 + (0.05,) * 3,
-                             velocity_limit=(0.1,) * 3 + (0.5,) * 3)
+    mp = default_mpic_params(
+        tube=(0.005,) * 3 + (0.05,) * 3, velocity_limit=(0.1,) * 3 + (0.5,) * 3
+    )
     return _run(curi, task, CoCarryConfig(mpic=mp, disturbances=(ARM_PUSH,)))
 
 
 @pytest.mark.parametrize("which", ["nominal", "pushed", "bounded"])
 def test_servo_command_equals_the_mpic_command_at_its_ticks(
-        which: str, nominal: CoCarryResult, pushed: dict[bool, CoCarryResult],
-        bounded: CoCarryResult) -> None:
+    which: str, nominal: CoCarryResult, pushed: dict[bool, CoCarryResult], bounded: CoCarryResult
+) -> None:
     """At each MPIC tick the 1 kHz law (inlined in the loop) gives the MPIC's own u."""
     res = {"nominal": nominal, "pushed": pushed[True], "bounded": bounded}[which]
     ticks = np.round(res.mpc_t / res.config.dt).astype(int)
     np.testing.assert_allclose(res.u[ticks], res.mpc_u, atol=1e-9)
 
 
-def test_binding_tube_makes_the_mpc_act(bounded: CoCarryResult,
-                                        pushed: dict[bool, CoCarryResult]) -> None:
+def test_binding_tube_makes_the_mpc_act(
+    bounded: CoCarryResult, pushed: dict[bool, CoCarryResult]
+) -> None:
     s = bounded.summary
     assert bounded.ok and s["qp_solves"] > 0 and s["mpc_status_counts"].get("solved", 0) > 0
     assert s["fallbacks"] == 0
@@ -513,8 +542,9 @@ def test_binding_tube_makes_the_mpc_act(bounded: CoCarryResult,
     assert s["final_position_error_m"] < 5e-3
 
 
-def test_mpic_every_step_gives_the_same_transfer(curi: CuriModel, task,
-                                                 nominal: CoCarryResult) -> None:
+def test_mpic_every_step_gives_the_same_transfer(
+    curi: CuriModel, task, nominal: CoCarryResult
+) -> None:
     """Without binding bounds the MPC is the impedance law, at any rate (short run)."""
     cfg = CoCarryConfig(duration=0.5, mpc_period=1e-3, mpic=default_mpic_params(dt=1e-3))
     res = _run(curi, task, cfg)
@@ -527,8 +557,7 @@ def test_bad_run_inputs_raise(curi: CuriModel, task) -> None:
     with pytest.raises(InputError, match="config"):
         run_cocarry(curi, task.object_init, task.object_target, config={"duration": 1.0})
     with pytest.raises(InputError, match="human_frame"):
-        run_cocarry(curi, task.object_init, task.object_target,
-                    human_frame=TorsoFrame.identity())
+        run_cocarry(curi, task.object_init, task.object_target, human_frame=TorsoFrame.identity())
     with pytest.raises(InputError, match="object_target"):
         run_cocarry(curi, task.object_init, np.eye(3))
 
@@ -540,31 +569,46 @@ def test_pose_targets_are_accepted_and_checked(curi: CuriModel, task) -> None:
 
 def test_progress_is_reported(curi: CuriModel, task) -> None:
     seen: list[float] = []
-    run_cocarry(curi, task.object_init, task.object_target, CoCarryConfig(duration=0.3),
-                progress=seen.append)
+    run_cocarry(
+        curi,
+        task.object_init,
+        task.object_target,
+        CoCarryConfig(duration=0.3),
+        progress=seen.append,
+    )
     assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen)
 
 
 @pytest.mark.parametrize("solref, stiffness", [((0.05, 1.0), 1.1e4), ((0.02, 1.0), 7.3e4)])
-def test_grasp_compliance_is_as_documented(curi: CuriModel, solref: tuple, stiffness: float
-                                           ) -> None:
+def test_grasp_compliance_is_as_documented(
+    curi: CuriModel, solref: tuple, stiffness: float
+) -> None:
     """The scene docstring's grasp stiffness: static force per grasp over weld stretch."""
     box = BoxObject()
-    scene = build_scene(curi, box, default_object_pose(curi, box), curi.q_home,
-                        default_human_points(box), grasp_solref=solref)
+    scene = build_scene(
+        curi,
+        box,
+        default_object_pose(curi, box),
+        curi.q_home,
+        default_human_points(box),
+        grasp_solref=solref,
+    )
     push = np.array([0.0, 20.0, box.weight, 0.0, 0.0, 0.0])  # weight carried, 20 N sideways
     _hold_statically(curi, scene, push, steps=3000)
     stretch = scene.weld_violation()[:, 0]
     assert 10.0 / stretch.mean() == pytest.approx(stiffness, rel=0.2)
 
 
-@pytest.mark.parametrize("changes", [
-    {"wrench_source": "constraint"},
-    {"coupling_matrix": "mpic"},
-    {"torque_law": "paper", "mpic": default_mpic_params(mass=(3.0, 3.0, 3.0, 0.1, 0.1, 0.1))},
-], ids=["constraint_wrench", "mpic_coupling", "paper_law"])
-def test_variants_track_the_start_of_the_transfer(curi: CuriModel, task,
-                                                  changes: dict) -> None:
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"wrench_source": "constraint"},
+        {"coupling_matrix": "mpic"},
+        {"torque_law": "paper", "mpic": default_mpic_params(mass=(3.0, 3.0, 3.0, 0.1, 0.1, 0.1))},
+    ],
+    ids=["constraint_wrench", "mpic_coupling", "paper_law"],
+)
+def test_variants_track_the_start_of_the_transfer(curi: CuriModel, task, changes: dict) -> None:
     res = _run(curi, task, CoCarryConfig(duration=0.6, **changes))
     assert res.ok, res.status
     assert res.summary["max_tracking_error_m"] < 0.01

@@ -254,8 +254,7 @@ class MPICParams:
         self.blocks  # validates move_blocks  # noqa: B018
         for name in ("stiffness", "damping", "force_gain"):
             arm_vector(getattr(self, name), self.dim, f"MPICParams.{name}")
-        for name in ("mass", "weight_impedance", "weight_coupling", "weight_force",
-                     "weight_split"):
+        for name in ("mass", "weight_impedance", "weight_coupling", "weight_force", "weight_split"):
             arm_vector(getattr(self, name), self.dim, f"MPICParams.{name}", positive=True)
         for name in ("input_limit", "velocity_limit", "tube"):
             lim = arm_vector(getattr(self, name), self.dim, f"MPICParams.{name}", nonneg=True)
@@ -266,15 +265,11 @@ class MPICParams:
                 f"MPICParams.constraint_mode={self.constraint_mode!r}; valid: 'soft', 'hard'"
             )
         if self.state_check not in ("all", "blocks"):
-            raise InputError(
-                f"MPICParams.state_check={self.state_check!r}; valid: 'all', 'blocks'"
-            )
+            raise InputError(f"MPICParams.state_check={self.state_check!r}; valid: 'all', 'blocks'")
         if self.solver not in SOLVERS:
             raise InputError(f"MPICParams.solver={self.solver!r}; valid: {sorted(SOLVERS)}")
         if not (self.min_sensitivity >= 0 and math.isfinite(self.min_sensitivity)):
-            raise InputError(
-                f"MPICParams.min_sensitivity must be >= 0, got {self.min_sensitivity}"
-            )
+            raise InputError(f"MPICParams.min_sensitivity must be >= 0, got {self.min_sensitivity}")
         if not (self.soft_penalty > 0 and math.isfinite(self.soft_penalty)):
             raise InputError(f"MPICParams.soft_penalty must be > 0, got {self.soft_penalty}")
         if self.time_budget_s is not None and not self.time_budget_s >= 0:
@@ -355,9 +350,7 @@ class ActiveBounds(NamedTuple):
     @property
     def any(self) -> bool:
         """True if any bound binds."""
-        return bool(
-            np.any(self.input_now) or self.predicted_input or self.velocity or self.tube
-        )
+        return bool(np.any(self.input_now) or self.predicted_input or self.velocity or self.tube)
 
 
 class ControlResult(NamedTuple):
@@ -439,8 +432,13 @@ class MPIC:
         ]
         if p.coupling:
             self.tasks.append(
-                CouplingTask(lay, p.coupling_stiffness, p.coupling_damping,
-                             p.weight_coupling, p.collaborative_matrix)
+                CouplingTask(
+                    lay,
+                    p.coupling_stiffness,
+                    p.coupling_damping,
+                    p.weight_coupling,
+                    p.collaborative_matrix,
+                )
             )
         if p.force_feedback:
             self.tasks.append(ForceTask(lay, p.force_gain, p.weight_force))
@@ -578,8 +576,9 @@ class MPIC:
         ub = np.full(nv, np.inf)
         if self._soft:
             lb[0] = 0.0
-        self.problem = QPProblem(np.diag(h), g, c, np.full(c.shape[0], -np.inf),
-                                 np.full(c.shape[0], np.inf), lb, ub)
+        self.problem = QPProblem(
+            np.diag(h), g, c, np.full(c.shape[0], -np.inf), np.full(c.shape[0], np.inf), lb, ub
+        )
         self._box_finite = np.isfinite(self._ulim)
         self.solver = (
             make_solver(p.solver, self.problem, p.qp) if p.solver != "closed_form" else None
@@ -598,8 +597,12 @@ class MPIC:
             reference = reference(self.reference_times(t))
         vel = np.asarray(reference.velocity, dtype=float)
         acc = np.asarray(reference.acceleration, dtype=float)
-        if vel.shape != (n + 1, 2, m) or acc.ndim != 3 or acc.shape[0] < n \
-                or acc.shape[1:] != (2, m):
+        if (
+            vel.shape != (n + 1, 2, m)
+            or acc.ndim != 3
+            or acc.shape[0] < n
+            or acc.shape[1:] != (2, m)
+        ):
             raise InputError(
                 f"reference velocity {vel.shape} / acceleration {acc.shape}; expected "
                 f"({n + 1}, 2, {m}) and ({n}, 2, {m}) (or longer) for horizon N={n}"
@@ -619,8 +622,9 @@ class MPIC:
             )
         return w.reshape(-1) * self._inv_mass
 
-    def impedance_law(self, state, force=None, acceleration_ref=None,
-                      desired_force=None) -> np.ndarray:
+    def impedance_law(
+        self, state, force=None, acceleration_ref=None, desired_force=None
+    ) -> np.ndarray:
         """The bimanual impedance law u* = a_ref - (K_I + C^T K_C C) X - f_e + K_F (f_e - f_d).
 
         Args:
@@ -633,19 +637,31 @@ class MPIC:
         """
         m = self.params.dim
         x0 = self.layout.stack_state(state)
-        acc = np.zeros(2 * m) if acceleration_ref is None else np.asarray(
-            acceleration_ref, float).reshape(-1)
+        acc = (
+            np.zeros(2 * m)
+            if acceleration_ref is None
+            else np.asarray(acceleration_ref, float).reshape(-1)
+        )
         if acc.shape != (2 * m,):
             raise InputError(f"acceleration_ref must have shape (2, {m})")
-        ctx = TaskContext(acc[None], self._wrench(force, "force")[None],
-                          self._wrench(desired_force, "desired_force")[None])
+        ctx = TaskContext(
+            acc[None],
+            self._wrench(force, "force")[None],
+            self._wrench(desired_force, "desired_force")[None],
+        )
         u = sum(t.target(x0[None], ctx) for t in self.tasks)[0]
         return u.reshape(2, m)
 
     # ------------------------------------------------------------------ step
-    def step(self, t: float, state, force=None,
-             reference: ReferenceWindow | Callable | None = None,
-             desired_force=None, with_plan: bool = False) -> ControlResult:
+    def step(
+        self,
+        t: float,
+        state,
+        force=None,
+        reference: ReferenceWindow | Callable | None = None,
+        desired_force=None,
+        with_plan: bool = False,
+    ) -> ControlResult:
         """One MPC step.
 
         Args:
@@ -701,21 +717,28 @@ class MPIC:
         x = np.zeros(self.problem.n)
         off = self._off
         if p.solver == "closed_form":
-            return self._finish(t, x, u_star0, SolveStatus.SOLVED, 0.0, 0, with_plan, lo, hi,
-                                t_start)
+            return self._finish(
+                t, x, u_star0, SolveStatus.SOLVED, 0.0, 0, with_plan, lo, hi, t_start
+            )
         if p.fast_paths:
-            if np.all(lo <= 0.0) and np.all(hi >= 0.0) and np.all(blo <= 0.0) \
-                    and np.all(bhi >= 0.0):
+            if (
+                np.all(lo <= 0.0)
+                and np.all(hi >= 0.0)
+                and np.all(blo <= 0.0)
+                and np.all(bhi >= 0.0)
+            ):
                 self.stats.unconstrained += 1
-                return self._finish(t, x, u_star0, SolveStatus.UNCONSTRAINED, 0.0, 0,
-                                    with_plan, lo, hi, t_start)
+                return self._finish(
+                    t, x, u_star0, SolveStatus.UNCONSTRAINED, 0.0, 0, with_plan, lo, hi, t_start
+                )
             d0 = np.clip(0.0, blo, bhi)
             val = self._a0 @ d0 if lo.size else lo
             if np.all(val >= lo - _FAST_TOL) and np.all(val <= hi + _FAST_TOL):
                 self.stats.saturated += 1
                 x[off : off + n_u] = d0
-                return self._finish(t, x, u_star0, SolveStatus.SATURATED, 0.0, 0,
-                                    with_plan, lo, hi, t_start)
+                return self._finish(
+                    t, x, u_star0, SolveStatus.SATURATED, 0.0, 0, with_plan, lo, hi, t_start
+                )
 
         l_vec, u_vec = self._row_bounds(lo, hi)
         lb, ub = self.problem.lb.copy(), self.problem.ub.copy()
@@ -728,8 +751,9 @@ class MPIC:
         if status.ok and res.solve_time_s > p.budget_s:
             status = SolveStatus.OVER_TIME
             self.stats.over_time += 1
-        return self._finish(t, res.x, u_star0, status, res.solve_time_s, res.iterations,
-                            with_plan, lo, hi, t_start)
+        return self._finish(
+            t, res.x, u_star0, status, res.solve_time_s, res.iterations, with_plan, lo, hi, t_start
+        )
 
     def _row_bounds(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Row bounds of the QP from the normalised limits lo <= a delta <= hi."""
@@ -739,8 +763,9 @@ class MPIC:
             return np.full(2 * r, -np.inf), upper
         return lo / self._row_norm, hi / self._row_norm
 
-    def _finish(self, t, x, u_star0, status, solve_time, iters, with_plan, lo, hi,
-                t_start) -> ControlResult:
+    def _finish(
+        self, t, x, u_star0, status, solve_time, iters, with_plan, lo, hi, t_start
+    ) -> ControlResult:
         p, m, n_u, off = self.params, self.params.dim, self.layout.n_u, self._off
         self.last_solution = x
         fallback = not status.ok
@@ -767,10 +792,18 @@ class MPIC:
         active = ActiveBounds(now.reshape(2, m), counts[0], counts[1], counts[2], max(eps, 0.0))
         plan = self.predict(x) if with_plan else None
         step_time = time.perf_counter() - t_start
-        self.log.append(StepRecord(t, status, solve_time * 1e6, iters, fallback,
-                                   step_time * 1e6))
-        return ControlResult(u.reshape(2, m), status, solve_time, iters, active, fallback,
-                             u_star0.reshape(2, m), plan, step_time)
+        self.log.append(StepRecord(t, status, solve_time * 1e6, iters, fallback, step_time * 1e6))
+        return ControlResult(
+            u.reshape(2, m),
+            status,
+            solve_time,
+            iters,
+            active,
+            fallback,
+            u_star0.reshape(2, m),
+            plan,
+            step_time,
+        )
 
     def predict(self, x: np.ndarray | None = None) -> Prediction:
         """Predicted closed loop of the last step for QP variables ``x`` (default 0).
@@ -806,6 +839,9 @@ class MPIC:
     def command_from_solution(self, x: np.ndarray) -> np.ndarray:
         """u_0 per arm ``(2, dim)`` for QP variables ``x`` of :meth:`last_problem`."""
         x0, h, *_ = self._last
-        u0 = h[0] - self.gain @ x0 + np.asarray(x)[self._off : self._off + self.layout.n_u] \
-            * self._uscale
+        u0 = (
+            h[0]
+            - self.gain @ x0
+            + np.asarray(x)[self._off : self._off + self.layout.n_u] * self._uscale
+        )
         return u0.reshape(2, self.params.dim)

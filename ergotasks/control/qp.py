@@ -293,8 +293,7 @@ class QPSolver(ABC):
         cpu = time.thread_time() - c0
         if status.ok and not np.all(np.isfinite(x)):
             status = SolveStatus.NUMERICAL_ERROR
-        self.records.append(SolveRecord(elapsed * 1e6, status, iters, retried, passes,
-                                        cpu * 1e6))
+        self.records.append(SolveRecord(elapsed * 1e6, status, iters, retried, passes, cpu * 1e6))
         return QPResult(x, status, iters, elapsed, retried, passes, cpu)
 
     @abstractmethod
@@ -311,8 +310,9 @@ class ProxsuiteSolver(QPSolver):
 
     name = "proxsuite"
 
-    def __init__(self, problem: QPProblem, settings: QPSettings | None = None,
-                 precondition: bool = True) -> None:
+    def __init__(
+        self, problem: QPProblem, settings: QPSettings | None = None, precondition: bool = True
+    ) -> None:
         super().__init__(problem, settings)
         try:
             import proxsuite
@@ -338,8 +338,10 @@ class ProxsuiteSolver(QPSolver):
         s.eps_abs = self.settings.eps_abs
         s.eps_rel = 0.0
         s.max_iter = int(self.settings.max_iter)
-        if guess == self._px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT and \
-                self.settings.warm_max_iter is not None:
+        if (
+            guess == self._px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            and self.settings.warm_max_iter is not None
+        ):
             s.max_iter = int(min(self.settings.max_iter, self.settings.warm_max_iter))
         s.check_duality_gap = True
         s.eps_duality_gap_abs = self.settings.duality_gap
@@ -351,9 +353,15 @@ class ProxsuiteSolver(QPSolver):
             s.eps_dual_inf = self.settings.eps_infeasible
         c = p.C if p.m else None
         qp.init(
-            p.H, p.g, None, None, c,
-            _finite(p.l) if p.m else None, _finite(p.u) if p.m else None,
-            _finite(p.lb), _finite(p.ub),
+            p.H,
+            p.g,
+            None,
+            None,
+            c,
+            _finite(p.l) if p.m else None,
+            _finite(p.u) if p.m else None,
+            _finite(p.lb),
+            _finite(p.ub),
             compute_preconditioner=self._precondition,
         )
         # ProxSuite 0.8.0 segfaults when update() comes between init() and the first solve()
@@ -433,8 +441,9 @@ class DaqpSolver(QPSolver):
         -6: SolveStatus.NUMERICAL_ERROR,  # overdetermined initial active set
     }
 
-    def __init__(self, problem: QPProblem, settings: QPSettings | None = None,
-                 precondition: bool = True) -> None:
+    def __init__(
+        self, problem: QPProblem, settings: QPSettings | None = None, precondition: bool = True
+    ) -> None:
         super().__init__(problem, settings)
         try:
             import daqp
@@ -449,7 +458,9 @@ class DaqpSolver(QPSolver):
             "eps_prox": 0.0,
         }
         flag, _ = self._model.setup(
-            np.ascontiguousarray(p.H), p.g.copy(), np.ascontiguousarray(p.C),
+            np.ascontiguousarray(p.H),
+            p.g.copy(),
+            np.ascontiguousarray(p.C),
             *self._bounds(),
         )
         if flag < 0:
@@ -481,8 +492,9 @@ class ClosedFormSolver(QPSolver):
 
     name = "closed_form"
 
-    def __init__(self, problem: QPProblem, settings: QPSettings | None = None,
-                 precondition: bool = True) -> None:
+    def __init__(
+        self, problem: QPProblem, settings: QPSettings | None = None, precondition: bool = True
+    ) -> None:
         super().__init__(problem, settings)
         self._diag = problem.diagonal
         self._hinv = 1.0 / np.diag(problem.H) if self._diag else np.linalg.inv(problem.H)
@@ -511,8 +523,9 @@ class WorkingSetSolver(QPSolver):
     MAX_ITER_REACHED. All rows must have unit norm (the slack is then a distance).
     """
 
-    def __init__(self, problem: QPProblem, settings: QPSettings | None = None,
-                 inner: str = "proxsuite") -> None:
+    def __init__(
+        self, problem: QPProblem, settings: QPSettings | None = None, inner: str = "proxsuite"
+    ) -> None:
         super().__init__(problem, settings)
         self.name = f"{inner}+working_set"
         self._slots = int(min(self.settings.working_set or problem.m, problem.m))
@@ -523,8 +536,13 @@ class WorkingSetSolver(QPSolver):
         self._cbuf = np.zeros((self._slots, problem.n))
         self._in_slot = np.zeros(problem.m, dtype=bool)
         inner_problem = QPProblem(
-            problem.H, problem.g, np.zeros((self._slots, problem.n)),
-            np.full(self._slots, -np.inf), np.full(self._slots, np.inf), problem.lb, problem.ub,
+            problem.H,
+            problem.g,
+            np.zeros((self._slots, problem.n)),
+            np.full(self._slots, -np.inf),
+            np.full(self._slots, np.inf),
+            problem.lb,
+            problem.ub,
         )
         self.inner = SOLVERS[inner](inner_problem, self.settings, precondition=False)
 

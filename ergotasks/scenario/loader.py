@@ -82,31 +82,85 @@ PATH_KEYS = frozenset({"subject.recording.file"})
 
 #: Valid keys of every mapping, by section path ("" is the top level; "pose" is any pose).
 KEYS: dict[str, tuple[str, ...]] = {
-    "": ("name", "description", "subject", "object", "robot", "optimization", "reference",
-         "controller", "simulation", "outputs"),
+    "": (
+        "name",
+        "description",
+        "subject",
+        "object",
+        "robot",
+        "optimization",
+        "reference",
+        "controller",
+        "simulation",
+        "outputs",
+    ),
     "pose": ("position", "rpy", "quaternion_wxyz"),
-    "subject": ("height", "mass", "shoulder_height", "joint_angles_deg", "markers",
-                "recording", "up"),
+    "subject": (
+        "height",
+        "mass",
+        "shoulder_height",
+        "joint_angles_deg",
+        "markers",
+        "recording",
+        "up",
+    ),
     "subject.joint_angles_deg": SIDES,
     "subject.markers": JOINT_CENTRES,
     "subject.recording": ("file", "frame", "format", "markers", "units"),
     "subject.recording.markers": JOINT_CENTRES,
-    "object": ("shape", "size", "mass", "pose", "human_grasps", "robot_grasps",
-               "human_load_share", "grasp_tolerance"),
+    "object": (
+        "shape",
+        "size",
+        "mass",
+        "pose",
+        "human_grasps",
+        "robot_grasps",
+        "human_load_share",
+        "grasp_tolerance",
+    ),
     "object.human_grasps": SIDES,
     "object.robot_grasps": SIDES,
     "robot": ("base", "torso_length", "ee_init"),
     "robot.base": ("position", "yaw"),
     "robot.ee_init": SIDES,
-    "optimization": ("alpha", "beta", "gamma", "m0", "eps", "variant", "reading",
-                     "load_direction", "backend"),
+    "optimization": (
+        "alpha",
+        "beta",
+        "gamma",
+        "m0",
+        "eps",
+        "variant",
+        "reading",
+        "load_direction",
+        "backend",
+    ),
     "reference": ("type", "duration", "start_time"),
-    "controller": ("horizon", "dt", "dim", "gains", "coupling", "force_feedback", "bounds",
-                   "solver", "move_blocks"),
-    "controller.gains": ("stiffness", "damping", "coupling_stiffness", "coupling_damping",
-                         "force_gain"),
-    "controller.bounds": ("u_max", "u_max_angular", "velocity_max", "velocity_max_angular",
-                          "tube", "tube_angular"),
+    "controller": (
+        "horizon",
+        "dt",
+        "dim",
+        "gains",
+        "coupling",
+        "force_feedback",
+        "bounds",
+        "solver",
+        "move_blocks",
+    ),
+    "controller.gains": (
+        "stiffness",
+        "damping",
+        "coupling_stiffness",
+        "coupling_damping",
+        "force_gain",
+    ),
+    "controller.bounds": (
+        "u_max",
+        "u_max_angular",
+        "velocity_max",
+        "velocity_max_angular",
+        "tube",
+        "tube_angular",
+    ),
     "simulation": ("enabled", "duration", "dt", "disturbances"),
     "simulation.disturbances[push]": ("type", "time", "duration", "target", "force"),
     "simulation.disturbances[load_share]": ("type", "time", "share", "duration"),
@@ -310,8 +364,9 @@ class _Section:
     def optional_number(self, key: str, unit: str = "", **bounds: Any) -> float | None:
         return None if self.data.get(key) is None else self.number(key, unit=unit, **bounds)
 
-    def integer(self, key: str, default: int | None = None, *, ge: int | None = None,
-                required: bool = False) -> int:
+    def integer(
+        self, key: str, default: int | None = None, *, ge: int | None = None, required: bool = False
+    ) -> int:
         value = self.data.get(key)
         if value is None:
             if required or default is None:
@@ -350,8 +405,14 @@ class _Section:
             self.fail(key, f"must be one of {', '.join(choices)}, got {value!r}{hint}")
         return value
 
-    def vector(self, key: str, n: int, unit: str = "", default: tuple[float, ...] | None = None,
-               **bounds: Any) -> tuple[float, ...]:
+    def vector(
+        self,
+        key: str,
+        n: int,
+        unit: str = "",
+        default: tuple[float, ...] | None = None,
+        **bounds: Any,
+    ) -> tuple[float, ...]:
         value = self.data.get(key)
         if value is None:
             if default is None:
@@ -360,9 +421,19 @@ class _Section:
         return _check_vector(self, key, value, n, unit, **bounds)
 
 
-def _check_number(sec: _Section, key: str, value: Any, unit: str, ge: float | None,
-                  gt: float | None, le: float | None, lt: float | None, allow_inf: bool,
-                  line: int | None = None, label: str | None = None) -> float:
+def _check_number(
+    sec: _Section,
+    key: str,
+    value: Any,
+    unit: str,
+    ge: float | None,
+    gt: float | None,
+    le: float | None,
+    lt: float | None,
+    allow_inf: bool,
+    line: int | None = None,
+    label: str | None = None,
+) -> float:
     u = f" ({unit})" if unit else ""
     path_key = label if label is not None else key
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -371,8 +442,12 @@ def _check_number(sec: _Section, key: str, value: Any, unit: str, ge: float | No
     if math.isnan(x) or (math.isinf(x) and not allow_inf):
         sec.fail(path_key, f"must be a finite number{u}, got {x}", line)
     u = f" {unit}" if unit else ""
-    ok = ((ge is None or x >= ge) and (gt is None or x > gt) and (le is None or x <= le)
-          and (lt is None or x < lt))
+    ok = (
+        (ge is None or x >= ge)
+        and (gt is None or x > gt)
+        and (le is None or x <= le)
+        and (lt is None or x < lt)
+    )
     if not ok:
         rng = _range_text(ge, gt, le, lt)
         sec.fail(path_key, f"must be a number {rng}{u}, got {_show(value)}", line)
@@ -389,17 +464,30 @@ def _range_text(ge: float | None, gt: float | None, le: float | None, lt: float 
     return ("<= " if le is not None else "< ") + f"{hi[:-1]}"
 
 
-def _check_vector(sec: _Section, key: str, value: Any, n: int, unit: str = "",
-                  **bounds: Any) -> tuple[float, ...]:
+def _check_vector(
+    sec: _Section, key: str, value: Any, n: int, unit: str = "", **bounds: Any
+) -> tuple[float, ...]:
     u = f" ({unit})" if unit else ""
     if not isinstance(value, list) or len(value) != n:
-        got = (f"{len(value)} items" if isinstance(value, list)
-               else f"{_show(value)} ({_kind(value)})")
+        got = (
+            f"{len(value)} items" if isinstance(value, list) else f"{_show(value)} ({_kind(value)})"
+        )
         sec.fail(key, f"must be a list of {n} numbers{u}, got {got}")
     lines = getattr(value, "lines", [None] * n)
     return tuple(
-        _check_number(sec, key, v, unit, bounds.get("ge"), bounds.get("gt"), bounds.get("le"),
-                      bounds.get("lt"), False, line=lines[i], label=f"{key}[{i}]")
+        _check_number(
+            sec,
+            key,
+            v,
+            unit,
+            bounds.get("ge"),
+            bounds.get("gt"),
+            bounds.get("le"),
+            bounds.get("lt"),
+            False,
+            line=lines[i],
+            label=f"{key}[{i}]",
+        )
         for i, v in enumerate(value)
     )
 
@@ -423,8 +511,9 @@ def _pose(sec: _Section, key: str, default_rotation: np.ndarray | None) -> Pose:
     elif p.has("quaternion_wxyz"):
         quat = p.vector("quaternion_wxyz", 4)
         if np.linalg.norm(quat) < 1e-9:
-            p.fail("quaternion_wxyz",
-                   f"must be a non-zero quaternion (w, x, y, z), got {list(quat)}")
+            p.fail(
+                "quaternion_wxyz", f"must be a non-zero quaternion (w, x, y, z), got {list(quat)}"
+            )
         rot = rotation_from_quaternion(quat)  # type: ignore[arg-type]
     elif default_rotation is not None:
         rot = default_rotation
@@ -437,7 +526,7 @@ def _subject(root: _Section, base_dir: Path, require_files: bool) -> Subject:
     sec = root.require("subject")
     sec.allow(KEYS["subject"])
     kinds = [k for k in ("height", "joint_angles_deg", "markers", "recording") if sec.has(k)]
-    valid = ("give exactly one of: height (with optional joint_angles_deg), recording, markers")
+    valid = "give exactly one of: height (with optional joint_angles_deg), recording, markers"
     if not kinds:
         sec.fail(None, f"no subject given; {valid}")
     if "joint_angles_deg" in kinds and "height" not in kinds:
@@ -462,8 +551,11 @@ def _subject(root: _Section, base_dir: Path, require_files: bool) -> Subject:
             for i, a in enumerate(angles):
                 lo, hi = np.degrees(JOINT_LIMITS[i])
                 if not (lo - 1e-9 <= a <= hi + 1e-9):
-                    ja.fail(side, f"{JOINT_NAMES[i]} = {a:g} deg is outside its joint limits "
-                                  f"[{lo:g}, {hi:g}] deg ({JOINT_DESCRIPTIONS[i]})")
+                    ja.fail(
+                        side,
+                        f"{JOINT_NAMES[i]} = {a:g} deg is outside its joint limits "
+                        f"[{lo:g}, {hi:g}] deg ({JOINT_DESCRIPTIONS[i]})",
+                    )
             q[side] = angles
         return JointAnglesSubject(height, q["left"], q["right"], mass, shoulder)  # type: ignore[arg-type]
     if "markers" in kinds:
@@ -474,8 +566,14 @@ def _subject(root: _Section, base_dir: Path, require_files: bool) -> Subject:
     return _recording(sec, base_dir, require_files, up, mass, shoulder)
 
 
-def _recording(sec: _Section, base_dir: Path, require_files: bool, up: tuple[float, ...],
-               mass: float, shoulder: float | None) -> RecordingSubject:
+def _recording(
+    sec: _Section,
+    base_dir: Path,
+    require_files: bool,
+    up: tuple[float, ...],
+    mass: float,
+    shoulder: float | None,
+) -> RecordingSubject:
     rec = sec.require("recording")
     rec.allow(KEYS["subject.recording"])
     if "file" not in rec.data:
@@ -489,8 +587,11 @@ def _recording(sec: _Section, base_dir: Path, require_files: bool, up: tuple[flo
         if require_files and not file.is_file():
             rec.fail("file", f"recording file not found: {file}")
     elif require_files:
-        rec.fail("file", "is null: this scenario takes its recording from the command line; "
-                         "pass it as the override subject.recording.file")
+        rec.fail(
+            "file",
+            "is null: this scenario takes its recording from the command line; "
+            "pass it as the override subject.recording.file",
+        )
     frame = rec.integer("frame", required=True)
     fmt: str | None = None
     if rec.has("format"):
@@ -498,8 +599,11 @@ def _recording(sec: _Section, base_dir: Path, require_files: bool, up: tuple[flo
     elif file is not None:
         fmt = file.suffix.lower().lstrip(".")
         if fmt not in RECORDING_FORMATS:
-            rec.fail("file", f"cannot tell the format of {file.name!r} from its extension; "
-                             f"add format: {' or '.join(RECORDING_FORMATS)}")
+            rec.fail(
+                "file",
+                f"cannot tell the format of {file.name!r} from its extension; "
+                f"add format: {' or '.join(RECORDING_FORMATS)}",
+            )
     markers = None
     if rec.has("markers"):
         if fmt == "csv":
@@ -511,8 +615,10 @@ def _recording(sec: _Section, base_dir: Path, require_files: bool, up: tuple[flo
             value = mk.raw(name)
             labels = value if isinstance(value, list) else [value]
             if not labels or not all(isinstance(v, str) and v.strip() for v in labels):
-                mk.fail(name, f"must be a marker label or a non-empty list of labels, got "
-                              f"{_show(value)}")
+                mk.fail(
+                    name,
+                    f"must be a marker label or a non-empty list of labels, got {_show(value)}",
+                )
             markers[name] = tuple(v.strip() for v in labels)
         markers = MappingProxyType(markers)
     units = None
@@ -557,9 +663,12 @@ def _check_on_object(sec: _Section, key: str, spec: ObjectSpec, point: tuple[flo
     off = spec.outside_distance(point)
     if off > spec.grasp_tolerance:
         half = [0.5 * s for s in spec.size]
-        sec.fail(key, f"grasp point off the object: {list(point)} m lies {off:.3f} m outside "
-                      f"the bounding box +-{half} m (object frame), more than the "
-                      f"grasp_tolerance {spec.grasp_tolerance:g} m")
+        sec.fail(
+            key,
+            f"grasp point off the object: {list(point)} m lies {off:.3f} m outside "
+            f"the bounding box +-{half} m (object frame), more than the "
+            f"grasp_tolerance {spec.grasp_tolerance:g} m",
+        )
 
 
 def _robot(root: _Section) -> RobotSpec:
@@ -584,11 +693,18 @@ def _optimization(root: _Section) -> OptimizationSpec:
     sec.allow(KEYS["optimization"])
     units = {"m0": "1/m", "eps": "m"}
     w = {k: sec.number(k, POSTURE_DEFAULTS[k], units.get(k, ""), ge=0.0) for k in keys}
-    direction = _nonzero(sec, "load_direction",
-                         sec.vector("load_direction", 3, default=(0.0, 0.0, 1.0)),
-                         "the load direction")
+    direction = _nonzero(
+        sec,
+        "load_direction",
+        sec.vector("load_direction", 3, default=(0.0, 0.0, 1.0)),
+        "the load direction",
+    )
     return OptimizationSpec(
-        alpha=w["alpha"], beta=w["beta"], gamma=w["gamma"], m0=w["m0"], eps=w["eps"],
+        alpha=w["alpha"],
+        beta=w["beta"],
+        gamma=w["gamma"],
+        m0=w["m0"],
+        eps=w["eps"],
         variant=sec.choice("variant", VARIANTS, POSTURE_DEFAULTS["variant"]),
         reading=sec.choice("reading", READINGS, POSTURE_DEFAULTS["reading"]),
         load_direction=direction,  # type: ignore[arg-type]
@@ -624,15 +740,32 @@ def _controller(root: _Section) -> ControllerSpec:
     g = sec.empty_section("gains")
     g.allow(KEYS["controller.gains"])
     dg = GainsSpec()
-    gains = GainsSpec(**{k: _gain(g, k, getattr(dg, k), dim) for k in (
-        "stiffness", "damping", "coupling_stiffness", "coupling_damping", "force_gain")})
+    gains = GainsSpec(
+        **{
+            k: _gain(g, k, getattr(dg, k), dim)
+            for k in (
+                "stiffness",
+                "damping",
+                "coupling_stiffness",
+                "coupling_damping",
+                "force_gain",
+            )
+        }
+    )
     b = sec.empty_section("bounds")
     b.allow(KEYS["controller.bounds"])
-    units = {"u_max": "m/s^2", "u_max_angular": "rad/s^2", "velocity_max": "m/s",
-             "velocity_max_angular": "rad/s", "tube": "m", "tube_angular": "rad"}
+    units = {
+        "u_max": "m/s^2",
+        "u_max_angular": "rad/s^2",
+        "velocity_max": "m/s",
+        "velocity_max_angular": "rad/s",
+        "tube": "m",
+        "tube_angular": "rad",
+    }
     db = BoundsSpec()
-    bounds = BoundsSpec(**{k: b.number(k, getattr(db, k), units[k], gt=0.0, allow_inf=True)
-                           for k in units})
+    bounds = BoundsSpec(
+        **{k: b.number(k, getattr(db, k), units[k], gt=0.0, allow_inf=True) for k in units}
+    )
     move_blocks = sec.integer("move_blocks", ge=1) if sec.has("move_blocks") else None
     return ControllerSpec(
         horizon=sec.integer("horizon", d.horizon, ge=1),
@@ -655,9 +788,12 @@ def _simulation(root: _Section, controller: ControllerSpec) -> SimulationSpec:
     duration = sec.number("duration", d.duration, "s", gt=0.0)
     dt = sec.number("dt", d.dt, "s", gt=0.0, le=0.1)
     if enabled and controller.dt < dt - 1e-12:
-        root.fail("controller.dt", f"{controller.dt:g} s is shorter than simulation.dt {dt:g} s: "
-                                   "the controller cannot step faster than the simulation",
-                  root.empty_section("controller").line_of("dt"))
+        root.fail(
+            "controller.dt",
+            f"{controller.dt:g} s is shorter than simulation.dt {dt:g} s: "
+            "the controller cannot step faster than the simulation",
+            root.empty_section("controller").line_of("dt"),
+        )
     items = sec.raw("disturbances")
     out: list[Disturbance] = []
     if items is not None:
@@ -668,7 +804,8 @@ def _simulation(root: _Section, controller: ControllerSpec) -> SimulationSpec:
             path = sec.key_path(f"disturbances[{i}]")
             if not isinstance(item, dict):
                 _Section(sec.source, path, {}, lines[i]).fail(
-                    None, f"must be a mapping with a type, got {_show(item)} ({_kind(item)})")
+                    None, f"must be a mapping with a type, got {_show(item)} ({_kind(item)})"
+                )
             item_sec = _Section(sec.source, path, item, getattr(item, "line", lines[i]))
             out.append(_disturbance(item_sec, duration))
     out.sort(key=lambda x: x.time)
@@ -687,8 +824,11 @@ def _disturbance(sec: _Section, sim_duration: float) -> Disturbance:
     sec.allow(KEYS[f"simulation.disturbances[{kind}]"])
     time = sec.number("time", unit="s", ge=0.0, required=True)
     if time >= sim_duration:
-        sec.fail("time", f"{time:g} s is not before the end of the simulation "
-                         f"(simulation.duration = {sim_duration:g} s)")
+        sec.fail(
+            "time",
+            f"{time:g} s is not before the end of the simulation "
+            f"(simulation.duration = {sim_duration:g} s)",
+        )
     if kind == "push":
         return PushDisturbance(
             time,
@@ -720,8 +860,10 @@ def _outputs(root: _Section) -> OutputsSpec:
 def _apply_overrides(data: dict, overrides: Mapping[str, Any], source: str) -> dict:
     for key, value in overrides.items():
         if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
-            raise ScenarioError(f"{source}: override {key!r}: expected a dotted key such as "
-                                "'subject.recording.file'")
+            raise ScenarioError(
+                f"{source}: override {key!r}: expected a dotted key such as "
+                "'subject.recording.file'"
+            )
         parts = key.split(".")
         node = data
         for i, part in enumerate(parts[:-1]):
@@ -782,8 +924,9 @@ def loads(
     """
     data = _parse_yaml(text, source)
     if data is None:
-        raise ScenarioError(f"{source}: empty scenario; expected a mapping with at least "
-                            "subject and object")
+        raise ScenarioError(
+            f"{source}: empty scenario; expected a mapping with at least subject and object"
+        )
     if not isinstance(data, dict):
         raise ScenarioError(
             f"{source}: the top level must be a mapping of sections ({', '.join(KEYS[''])}), "

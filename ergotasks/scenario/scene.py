@@ -103,20 +103,26 @@ class ResolvedScenario:
                 "shoulder_height_m": s.shoulder_height,
                 "upper_arm_m": [s.model.left.upper_arm, s.model.right.upper_arm],
                 "forearm_m": [s.model.left.forearm, s.model.right.forearm],
-                "q_init_deg": {"left": np.degrees(s.q_left).tolist(),
-                               "right": np.degrees(s.q_right).tolist()},
+                "q_init_deg": {
+                    "left": np.degrees(s.q_left).tolist(),
+                    "right": np.degrees(s.q_right).tolist(),
+                },
                 "ik_residual_m": s.ik_residual,
                 "active_limits": s.active_limits,
                 "wrists_m": {"left": self.wrists[0].tolist(), "right": self.wrists[1].tolist()},
             },
             "object_pose": self.object_pose.tolist(),
             "object_pose_derived": self.object_pose_derived,
-            "human_grasps_m": {"left": list(self.human_grasps.left),
-                               "right": list(self.human_grasps.right)},
+            "human_grasps_m": {
+                "left": list(self.human_grasps.left),
+                "right": list(self.human_grasps.right),
+            },
             "grasp_offsets_m": list(self.grasp_offsets),
             "robot_grasps": {side: self.robot_grasps.side(side).matrix.tolist() for side in SIDES},
-            "robot_ee_init": {"left": self.robot_ee_init[0].tolist(),
-                              "right": self.robot_ee_init[1].tolist()},
+            "robot_ee_init": {
+                "left": self.robot_ee_init[0].tolist(),
+                "right": self.robot_ee_init[1].tolist(),
+            },
             "robot_base": self.robot_base.tolist(),
         }
 
@@ -131,7 +137,8 @@ def _check_grasp(scenario: Scenario, key: str, point: np.ndarray, derived: str) 
     if off > obj.grasp_tolerance:
         half = [round(0.5 * v, 4) for v in obj.size]
         raise _fail(
-            scenario, key,
+            scenario,
+            key,
             f"grasp point off the object: {np.round(point, 4).tolist()} m ({derived}) lies "
             f"{off:.3f} m outside the bounding box +-{half} m, more than the grasp_tolerance "
             f"{obj.grasp_tolerance:g} m; enlarge object.size or give object.human_grasps / "
@@ -167,7 +174,8 @@ def resolve(scenario: Scenario, subject: ResolvedSubject | None = None) -> Resol
         gap_g, gap_w = float(np.linalg.norm(gl - gr)), float(np.linalg.norm(wl - wr))
         if abs(gap_g - gap_w) > 2.0 * HUMAN_GRASP_MISMATCH:
             raise _fail(
-                scenario, "object.human_grasps",
+                scenario,
+                "object.human_grasps",
                 f"the grasp points are {gap_g:.3f} m apart but the initial wrists are "
                 f"{gap_w:.3f} m apart (they may differ by {2 * HUMAN_GRASP_MISMATCH:g} m): "
                 "move the grasp points or change the posture",
@@ -190,7 +198,8 @@ def resolve(scenario: Scenario, subject: ResolvedSubject | None = None) -> Resol
         off = float(np.linalg.norm(world - (wl, wr)[i]))
         if off > HUMAN_GRASP_MISMATCH + 1e-9:
             raise _fail(
-                scenario, f"object.human_grasps.{side}",
+                scenario,
+                f"object.human_grasps.{side}",
                 f"the grasp point, placed by the object pose, is {off:.3f} m from the initial "
                 f"{side} wrist (at most {HUMAN_GRASP_MISMATCH:g} m): move the grasp point, the "
                 "object pose or the posture",
@@ -213,7 +222,8 @@ def resolve(scenario: Scenario, subject: ResolvedSubject | None = None) -> Resol
                 da = _rotation_angle(expected[:3, :3].T @ ee[i][:3, :3])
                 if dp > EE_POSITION_TOL or da > EE_ORIENTATION_TOL:
                     raise _fail(
-                        scenario, f"robot.ee_init.{side}",
+                        scenario,
+                        f"robot.ee_init.{side}",
                         f"disagrees with object.robot_grasps.{side} placed by the object pose "
                         f"({dp:.3f} m, {da:.3f} rad apart; tolerances {EE_POSITION_TOL:g} m, "
                         f"{EE_ORIENTATION_TOL:g} rad): give only one of the two",
@@ -223,8 +233,9 @@ def resolve(scenario: Scenario, subject: ResolvedSubject | None = None) -> Resol
     else:
         how = "default robot grasp" if robot.ee_init is None else "derived from robot.ee_init"
     for side in SIDES:
-        _check_grasp(scenario, f"object.robot_grasps.{side}",
-                     np.array(grasps.side(side).position), how)
+        _check_grasp(
+            scenario, f"object.robot_grasps.{side}", np.array(grasps.side(side).position), how
+        )
     return ResolvedScenario(
         scenario=scenario,
         subject=subject,

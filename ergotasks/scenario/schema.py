@@ -647,8 +647,10 @@ class Scenario:
         if o.pose is not None:
             obj["pose"] = _pose_dict(o.pose)
         if o.human_grasps is not None:
-            obj["human_grasps"] = {"left": list(o.human_grasps.left),
-                                   "right": list(o.human_grasps.right)}
+            obj["human_grasps"] = {
+                "left": list(o.human_grasps.left),
+                "right": list(o.human_grasps.right),
+            }
         if o.robot_grasps is not None:
             obj["robot_grasps"] = _pose_pair_dict(o.robot_grasps)
         r = self.robot
@@ -674,9 +676,15 @@ class Scenario:
             "object": obj,
             "robot": robot,
             "optimization": {
-                "alpha": opt.alpha, "beta": opt.beta, "gamma": opt.gamma, "m0": opt.m0,
-                "eps": opt.eps, "variant": opt.variant, "reading": opt.reading,
-                "load_direction": list(opt.load_direction), "backend": opt.backend,
+                "alpha": opt.alpha,
+                "beta": opt.beta,
+                "gamma": opt.gamma,
+                "m0": opt.m0,
+                "eps": opt.eps,
+                "variant": opt.variant,
+                "reading": opt.reading,
+                "load_direction": list(opt.load_direction),
+                "backend": opt.backend,
             },
             "reference": {
                 "type": self.reference.type,
@@ -684,14 +692,26 @@ class Scenario:
                 "start_time": self.reference.start_time,
             },
             "controller": {
-                "horizon": c.horizon, "dt": c.dt, "dim": c.dim,
-                "gains": {k: gain(getattr(c.gains, k)) for k in (
-                    "stiffness", "damping", "coupling_stiffness", "coupling_damping",
-                    "force_gain")},
-                "coupling": c.coupling, "force_feedback": c.force_feedback,
-                "bounds": {k: bound(getattr(c.bounds, k))
-                           for k in ("u_max", "velocity_max", "tube")},
-                "solver": c.solver, "move_blocks": c.move_blocks,
+                "horizon": c.horizon,
+                "dt": c.dt,
+                "dim": c.dim,
+                "gains": {
+                    k: gain(getattr(c.gains, k))
+                    for k in (
+                        "stiffness",
+                        "damping",
+                        "coupling_stiffness",
+                        "coupling_damping",
+                        "force_gain",
+                    )
+                },
+                "coupling": c.coupling,
+                "force_feedback": c.force_feedback,
+                "bounds": {
+                    k: bound(getattr(c.bounds, k)) for k in ("u_max", "velocity_max", "tube")
+                },
+                "solver": c.solver,
+                "move_blocks": c.move_blocks,
             },
             "simulation": {
                 "enabled": self.simulation.enabled,
@@ -724,4 +744,3 @@ def _disturbance_dict(d: Disturbance) -> dict[str, Any]:
     else:
         out.update(duration=d.duration)
     return out
-

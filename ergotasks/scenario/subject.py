@@ -92,8 +92,10 @@ class ResolvedSubject:
     def points(self) -> dict[str, ArmPoints]:
         """Elbow and wrist of each arm in the scene frame [m]."""
         fk = self.model.fk(self.q_left, self.q_right)
-        return {s: ArmPoints(self.torso.to_world(p.elbow), self.torso.to_world(p.wrist))
-                for s, p in fk.items()}
+        return {
+            s: ArmPoints(self.torso.to_world(p.elbow), self.torso.to_world(p.wrist))
+            for s, p in fk.items()
+        }
 
     @property
     def wrists(self) -> np.ndarray:
@@ -103,8 +105,12 @@ class ResolvedSubject:
 
     def shoulders(self) -> np.ndarray:
         """(2, 3) shoulder positions in the scene frame [m]."""
-        return np.stack([self.torso.to_world(self.model.left.shoulder),
-                         self.torso.to_world(self.model.right.shoulder)])
+        return np.stack(
+            [
+                self.torso.to_world(self.model.left.shoulder),
+                self.torso.to_world(self.model.right.shoulder),
+            ]
+        )
 
     def to_capture(self, p_scene: np.ndarray) -> np.ndarray:
         """Scene-frame points (..., 3) in the capture frame (measured subjects only)."""
@@ -129,8 +135,10 @@ def read_subject_recording(subject: RecordingSubject) -> Recording:
         InputError: the file is not set (``file: null`` without an override).
     """
     if subject.file is None:
-        raise InputError("subject.recording.file is null: pass the recording file as the "
-                         "override subject.recording.file")
+        raise InputError(
+            "subject.recording.file is null: pass the recording file as the "
+            "override subject.recording.file"
+        )
     fmt = subject.format or Path(subject.file).suffix.lower().lstrip(".")
     if fmt == "c3d":
         from ergotasks.io.c3d import read_c3d
@@ -142,8 +150,13 @@ def read_subject_recording(subject: RecordingSubject) -> Recording:
 
 
 def _measured(
-    scenario: Scenario, key: str, frame_rec: Recording, model: HumanModel, up: np.ndarray,
-    shoulder_height: float | None, max_residual: float,
+    scenario: Scenario,
+    key: str,
+    frame_rec: Recording,
+    model: HumanModel,
+    up: np.ndarray,
+    shoulder_height: float | None,
+    max_residual: float,
 ) -> ResolvedSubject:
     res = solve_ik(frame_rec, model, up=up)
     if not res.valid[0]:
@@ -152,7 +165,8 @@ def _measured(
     labels = res.active_limit_labels()[0]
     if residual > max_residual:
         raise _fail(
-            scenario, key,
+            scenario,
+            key,
             f"the markers are {residual:.3f} m from the closest posture inside the joint limits "
             f"(more than {max_residual:g} m; limits at: {labels or 'none'}): check the marker "
             "names and positions",
@@ -194,13 +208,20 @@ def resolve_subject(scenario: Scenario, max_residual: float = MAX_IK_RESIDUAL) -
                 raise _fail(scenario, f"joint_angles_deg.{side}", "outside the joint limits")
         sh = SHOULDER_HEIGHT_FRACTION * s.height if s.shoulder_height is None else s.shoulder_height
         return ResolvedSubject(
-            kind=s.kind, model=model, q_left=q_l, q_right=q_r, torso=_scene_torso(sh),
-            shoulder_height=float(sh), height=float(s.height), source=model.source,
+            kind=s.kind,
+            model=model,
+            q_left=q_l,
+            q_right=q_r,
+            torso=_scene_torso(sh),
+            shoulder_height=float(sh),
+            height=float(s.height),
+            source=model.source,
         )
     up = np.array(s.up)
     if isinstance(s, MarkersSubject):
         rec = Recording(
-            np.zeros(1), {k: np.array([v]) for k, v in s.markers.items()},
+            np.zeros(1),
+            {k: np.array([v]) for k, v in s.markers.items()},
             f"{scenario.source} subject.markers",
         )
         try:
@@ -210,19 +231,26 @@ def resolve_subject(scenario: Scenario, max_residual: float = MAX_IK_RESIDUAL) -
         return _measured(scenario, "markers", rec, model, up, s.shoulder_height, max_residual)
     assert isinstance(s, RecordingSubject)  # the Subject union has four kinds
     if s.file is None:
-        raise _fail(scenario, "recording.file",
-                    "is null: pass the recording file as the override subject.recording.file")
+        raise _fail(
+            scenario,
+            "recording.file",
+            "is null: pass the recording file as the override subject.recording.file",
+        )
     try:
         rec = read_subject_recording(s)
     except (RecordingError, InputError) as exc:
         raise _fail(scenario, "recording", str(exc)) from None
     if not -rec.n_frames <= s.frame < rec.n_frames:
-        raise _fail(scenario, "recording.frame",
-                    f"frame {s.frame} out of range: {s.file} has {rec.n_frames} frames "
-                    f"(valid: 0 to {rec.n_frames - 1}, or negative from the end)")
+        raise _fail(
+            scenario,
+            "recording.frame",
+            f"frame {s.frame} out of range: {s.file} has {rec.n_frames} frames "
+            f"(valid: 0 to {rec.n_frames - 1}, or negative from the end)",
+        )
     try:
         model = _model_from_markers(rec, s.mass, up)
     except RecordingError as exc:
         raise _fail(scenario, "recording", str(exc)) from None
-    return _measured(scenario, "recording", rec.frame(s.frame), model, up, s.shoulder_height,
-                     max_residual)
+    return _measured(
+        scenario, "recording", rec.frame(s.frame), model, up, s.shoulder_height, max_residual
+    )

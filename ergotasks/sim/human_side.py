@@ -118,7 +118,9 @@ class SkeletonSample(NamedTuple):
 
 
 def facing_frame(
-    hand_points: np.ndarray, object_position: np.ndarray, forward: float = 0.40,
+    hand_points: np.ndarray,
+    object_position: np.ndarray,
+    forward: float = 0.40,
     below: float = 0.35,
 ) -> TorsoFrame:
     """A torso frame facing the object, with the hands ``forward`` ahead and ``below`` the
@@ -137,8 +139,10 @@ def facing_frame(
     x[2] = 0.0
     n = float(np.linalg.norm(x))
     if n < 1e-6:
-        raise InputError("facing_frame: the object is straight above/below the hands; "
-                         "the facing direction is undefined")
+        raise InputError(
+            "facing_frame: the object is straight above/below the hands; "
+            "the facing direction is undefined"
+        )
     x /= n
     y = np.cross(UP, x)
     rot = np.stack([x, y, UP], axis=1)
@@ -195,8 +199,9 @@ class SkeletonTracker:
     def _posture(q: np.ndarray, name: str) -> np.ndarray:
         arr = np.asarray(q, dtype=float)
         if arr.shape != (2, 4) or not np.all(np.isfinite(arr)):
-            raise InputError(f"{name} must be finite (2, 4) [rad] (rows left, right), got "
-                             f"{arr.shape}")
+            raise InputError(
+                f"{name} must be finite (2, 4) [rad] (rows left, right), got {arr.shape}"
+            )
         return np.clip(arr, JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1])
 
     def prior(self, s: float) -> np.ndarray:
@@ -207,8 +212,9 @@ class SkeletonTracker:
             raise InputError("SkeletonTracker.prior needs a first solved frame")
         return self._prior
 
-    def _solve_arm(self, a: int, target: np.ndarray, q: np.ndarray, prior: np.ndarray,
-                   iterations: int) -> tuple[np.ndarray, float]:
+    def _solve_arm(
+        self, a: int, target: np.ndarray, q: np.ndarray, prior: np.ndarray, iterations: int
+    ) -> tuple[np.ndarray, float]:
         """DLS iterations; the null-space pull acts on the first one only, so the later ones
         converge on the wrist target (Gauss-Newton with damping)."""
         geom = self.human.arms[a]
@@ -237,8 +243,7 @@ class SkeletonTracker:
         targets = self.frame.to_torso(w)
         first = self._q is None
         if first:
-            q = (self.q_start.copy() if self.q_start is not None
-                 else np.tile(_NOMINAL_Q, (2, 1)))
+            q = self.q_start.copy() if self.q_start is not None else np.tile(_NOMINAL_Q, (2, 1))
             prior = q if self.q_start is None else self.prior(s)
             iters = 20 * self.max_iterations
         else:

@@ -192,9 +192,14 @@ class CoCarryScene:
             "_ee_sites": np.array(self.ee_site, dtype=int),
             "_hand_bodies": np.array(self.hand_body, dtype=int),
             "_human_sites": np.array(self.human_site, dtype=int),
-            "_ft_adr": np.array([[self.ft_force_adr[a] + k for k in range(3)]
-                                 + [self.ft_torque_adr[a] + k for k in range(3)]
-                                 for a in range(2)], dtype=int).reshape(-1),
+            "_ft_adr": np.array(
+                [
+                    [self.ft_force_adr[a] + k for k in range(3)]
+                    + [self.ft_torque_adr[a] + k for k in range(3)]
+                    for a in range(2)
+                ],
+                dtype=int,
+            ).reshape(-1),
             "_hand_weight": np.array(self.hand_mass)[:, None] * GRAVITY,
         }
         d = self.data
@@ -351,8 +356,9 @@ def _quat(rot: np.ndarray) -> np.ndarray:
 def _check_solref(solref: tuple[float, float], name: str) -> np.ndarray:
     arr = np.asarray(solref, dtype=float)
     if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be two finite numbers (timeconst [s], dampratio), got "
-                         f"{solref!r}")
+        raise InputError(
+            f"{name} must be two finite numbers (timeconst [s], dampratio), got {solref!r}"
+        )
     if (arr[0] > 0) != (arr[1] > 0) or arr[0] == 0:
         raise InputError(
             f"{name}={tuple(arr)}: give (timeconst > 0, dampratio > 0) or the direct form "
@@ -428,8 +434,12 @@ def build_scene(
     if timestep is not None:
         spec.option.timestep = float(timestep)
     if floor:
-        spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
-                                size=[0.0, 0.0, 0.05], rgba=[0.3, 0.35, 0.4, 1.0])
+        spec.worldbody.add_geom(
+            name="floor",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[0.0, 0.0, 0.05],
+            rgba=[0.3, 0.35, 0.4, 1.0],
+        )
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=obj[:3, 3], quat=_quat(obj[:3, :3]))
     body.add_freejoint(name=f"{OBJECT_BODY}_free")
     body.explicitinertial = True
@@ -437,9 +447,14 @@ def build_scene(
     body.ipos = [0.0, 0.0, 0.0]
     body.iquat = [1.0, 0.0, 0.0, 0.0]
     body.inertia = box.principal_inertia
-    body.add_geom(name=f"{OBJECT_BODY}_box", type=mujoco.mjtGeom.mjGEOM_BOX,
-                  size=0.5 * np.array(box.size), rgba=[0.75, 0.55, 0.3, 1.0],
-                  contype=1, conaffinity=1)
+    body.add_geom(
+        name=f"{OBJECT_BODY}_box",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=0.5 * np.array(box.size),
+        rgba=[0.75, 0.55, 0.3, 1.0],
+        contype=1,
+        conaffinity=1,
+    )
     for side, g in zip(SIDES, grasps, strict=True):
         body.add_site(name=f"grasp_{side}", pos=g[:3, 3], quat=_quat(g[:3, :3]), size=[0.01] * 3)
     for side, p in zip(SIDES, hp, strict=True):
@@ -462,16 +477,27 @@ def build_scene(
         for part in ("panda_hand", "panda_leftfinger", "panda_rightfinger"):
             if spec.body(f"{side}_{part}") is not None:
                 spec.add_exclude(bodyname1=f"{side}_{part}", bodyname2=OBJECT_BODY)
-        hand_name = f"{side}_panda_hand" if spec.body(f"{side}_panda_hand") is not None \
+        hand_name = (
+            f"{side}_panda_hand"
+            if spec.body(f"{side}_panda_hand") is not None
             else f"{side}_panda_link7"
+        )
         hand = spec.body(hand_name)
         if hand_name.endswith("link7"):
             raise ModelError("the co-carrying scene needs CURI with its hands (gripper: true)")
         hand.add_site(name=f"{side}_ft", size=[0.012] * 3)
-        spec.add_sensor(name=f"{side}_ft_force", type=mujoco.mjtSensor.mjSENS_FORCE,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{side}_ft")
-        spec.add_sensor(name=f"{side}_ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{side}_ft")
+        spec.add_sensor(
+            name=f"{side}_ft_force",
+            type=mujoco.mjtSensor.mjSENS_FORCE,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"{side}_ft",
+        )
+        spec.add_sensor(
+            name=f"{side}_ft_torque",
+            type=mujoco.mjtSensor.mjSENS_TORQUE,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"{side}_ft",
+        )
     try:
         model = spec.compile()
     except ValueError as exc:
