@@ -234,6 +234,38 @@ def test_step_equals_the_qp_of_the_tasks(weights, second_order, solver, gauss_ne
         np.testing.assert_allclose(dq, ref, atol=2e-5 if second_order else 1e-6)
 
 
+def test_curvature_rows_are_reused_only_near_where_they_were_computed(rng) -> None:
+    fresh = PlacoPostureSolver(MODEL, curvature_reuse=0.0)
+    lagged = PlacoPostureSolver(MODEL, curvature_reuse=0.05)
+    q0 = smooth_q(rng)
+    problem = PostureProblem(MODEL, q0, load_direction=rng.normal(size=3))
+    fast = lagged.configure(problem)
+    fresh.configure(problem)
+    # the first step after configure() computes them: the same QP as without reuse
+    np.testing.assert_allclose(
+        lagged.step(fast.state(q0), RADIUS), fresh.step(fast.state(q0), RADIUS), atol=1e-9
+    )
+    assert lagged._curvature is not None and np.array_equal(lagged._curvature[0], q0)
+    near = q0 + 0.04 * np.sign(rng.normal(size=8))  # 0.04 rad < 0.05: reused
+    step_near = lagged.step(fast.state(near), RADIUS)
+    assert np.array_equal(lagged._curvature[0], q0)
+    # only the second-order term lags: the step stays close to the fresh one
+    assert np.abs(step_near - fresh.step(fast.state(near), RADIUS)).max() < 0.2 * RADIUS
+    far = q0 + 0.06  # beyond 0.05 rad: recomputed at the new posture
+    np.testing.assert_allclose(
+        lagged.step(fast.state(far), RADIUS), fresh.step(fast.state(far), RADIUS), atol=1e-9
+    )
+    assert np.array_equal(lagged._curvature[0], far)
+    lagged.configure(problem)  # a new problem drops them
+    assert lagged._curvature is None
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), "0.1"])
+def test_curvature_reuse_must_be_a_distance(bad) -> None:
+    with pytest.raises(InputError, match="curvature_reuse"):
+        PlacoPostureSolver(MODEL, curvature_reuse=bad)
+
+
 def _step(
     backend: PlacoPostureSolver, problem: PostureProblem, q0: np.ndarray, radius: float = RADIUS
 ) -> np.ndarray:

@@ -58,9 +58,10 @@ against about 15 with the term. For the ``"radius"`` reading, hess m_a is analyt
 (:meth:`PostureProblem.arm_manipulability` with ``order=2``: third derivatives of the wrist
 position projected on the load direction,
 :func:`ergotasks.human.arm.projected_jacobian_derivatives`); the positive part of
-``2 beta (m_a - m0) hess m_a`` (one LAPACK ``dsyevd`` of the block-diagonal 8 x 8 matrix) is
-added as least-squares rows of target 0. For the ``"axis"`` reading the model stays
-Gauss-Newton.
+``2 beta (m_a - m0) hess m_a`` (one LAPACK ``dsyevd`` of each arm's 4 x 4 matrix) is added
+as least-squares rows of target 0. These rows are reused while the posture stays within
+:data:`CURVATURE_REUSE` of where they were computed (a lagged Hessian). For the ``"axis"``
+reading the model stays Gauss-Newton.
 
 **placo's semantics, verified (tests/test_posture_placo.py).**
 
@@ -134,6 +135,13 @@ VIRTUAL_SPEED = 1.0e9  # their "velocity" limit: the trust region does not bound
 #: postures of the shared recording the final costs stayed within 1e-5 of the SLSQP
 #: reference's (with 1e-6: within 1e-6) for 14 % fewer iterations.
 DEFAULT_OPTIONS = TrustRegionOptions(initial_radius=0.1, cost_tol=1e-4)
+#: The manipulability curvature rows (the second-order term) are reused while the posture
+#: stays within this distance (largest joint change) [rad] of where they were computed: a
+#: lagged Hessian; the values and gradients of every term stay exact at every step. Measured
+#: on every fifth frame of the shared recording (263 postures), against recomputing them at
+#: every step: 0.05 rad is 4 % faster with the same final costs (within 4e-5 relative); 0.075
+#: 6 % (within 4e-5); 0.1 rad moved one posture into another local minimum (+0.8 %).
+CURVATURE_REUSE = 0.05
 # NEUTRAL_POSTURE and NEUTRAL_PROBE_ITERATIONS (the second start of a cold solve) are the
 # core's (ergotasks.posture.trust_region), imported here for the existing callers.
 _AT_KINK = 1e-12  # [rad]: closer than this to a breakpoint counts as on it
@@ -332,9 +340,17 @@ class PlacoPostureSolver:
             (the same for every model); the kinematics come from each problem's model.
         second_order: Add the positive part of the manipulability residual curvature
             (module docstring); False gives the plain Gauss-Newton QP of the tasks.
+        curvature_reuse: Reuse the curvature rows while the posture stays closer than this
+            (largest joint change) [rad] to where they were computed (default
+            :data:`CURVATURE_REUSE`; 0 recomputes them at every step).
     """
 
-    def __init__(self, model: HumanModel | None = None, second_order: bool = True) -> None:
+    def __init__(
+        self,
+        model: HumanModel | None = None,
+        second_order: bool = True,
+        curvature_reuse: float | None = None,
+    ) -> None:
         import placo
 
         model = model or HumanModel.from_height(1.75)
@@ -344,6 +360,10 @@ class PlacoPostureSolver:
             raise ModelError(f"placo could not load the generated human URDF: {err}") from err
         self.robot = robot
         self.second_order = bool(second_order)
+        reuse = CURVATURE_REUSE if curvature_reuse is None else curvature_reuse
+        if not (isinstance(reuse, (int, float)) and math.isfinite(reuse) and reuse >= 0):
+            raise InputError(f"curvature_reuse must be a distance >= 0 rad, got {reuse!r}")
+        self.curvature_reuse = float(reuse)
         self.joints = np.array([robot.get_joint_offset(n) for n in JOINT_ORDER])
         self.epigraph = robot.get_joint_offset(EPIGRAPH_JOINT)
         self.kink_joints = np.array([robot.get_joint_offset(n) for n in KINK_JOINTS])
@@ -393,6 +413,7 @@ class PlacoPostureSolver:
         self._kink_masked = [False] * len(KINK_JOINTS)
         self._mask_kinks([True] * len(KINK_JOINTS))
         self._problem: PostureProblem | None = None
+        self._curvature: tuple[np.ndarray, list] | None = None
         self._scale_beta = 0.0
         self._kinks: ScoreKinks | None = None
 
@@ -402,6 +423,7 @@ class PlacoPostureSolver:
         if not isinstance(problem, PostureProblem):
             raise InputError(f"expected a PostureProblem, got {type(problem).__name__}")
         self._problem = problem
+        self._curvature = None
         self._scale_beta = np.sqrt(2.0 * problem.beta)
         if self._kinks is None or self._kinks.variant != problem.variant:
             self._kinks = ScoreKinks(problem.variant)
@@ -443,18 +465,26 @@ class PlacoPostureSolver:
         if not self._epigraph_masked:
             self._epigraph(values, jac_s, q0, radius)
         # Least-squares rows sqrt(2 w) (e + J dq), as gear rows (module docstring).
-        manip = problem.arm_manipulability(state, 2 if self.second_order else 1)
+        lagged = self._curvature  # (q where computed, rows) or None
+        reuse = lagged is not None and float(np.abs(q0 - lagged[0]).max()) < self.curvature_reuse
+        order = 2 if self.second_order and not reuse else 1
+        manip = problem.arm_manipulability(state, order)
         scale = self._scale_beta
         gl, gr = (scale * manip.gradients).tolist()
         el, er = (scale * (manip.values - problem.m0)).tolist()
         rows = [(_LEFT_NAMES, gl, el), (_RIGHT_NAMES, gr, er)]
-        if self.second_order and manip.hessians is not None and problem.beta > 0:
+        if reuse:
+            rows += lagged[1]
+        elif order == 2 and manip.hessians is not None and problem.beta > 0:
+            curvature = []
             for names, block in zip(
                 (_LEFT_NAMES, _RIGHT_NAMES),
                 self._curvature_rows(manip, problem.beta, problem.m0),
                 strict=True,
             ):
-                rows += [(names, r, 0.0) for r in block]
+                curvature += [(names, r, 0.0) for r in block]
+            rows += curvature
+            self._curvature = (q0.copy(), curvature)
         if self._epigraph_masked:  # smooth max of the two scores
             sm = smooth_max(values, problem.temperature)
             scale_s = np.sqrt(2.0 * problem.alpha)
