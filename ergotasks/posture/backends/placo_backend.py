@@ -91,8 +91,10 @@ kinematics in one pass, about 12 us, cached by q, Hessians on demand), the fused
 :meth:`PostureProblem.arm_manipulability`; the loop iterates the caller's problem itself.
 :class:`PlacoPostureSolver` holds the robot, the solver, the task and constraint objects and
 the row buffers, so repeated solves (online use, :mod:`ergotasks.posture.online`) rebuild
-nothing; a solve can start from a warm start. One iteration costs about 0.25 ms on the shared
-recording (two states, one QP of about 0.05 ms, the rest Python and numpy call overhead).
+nothing; a solve can start from a warm start. One iteration costs about 0.22 ms on the shared
+recording: the step about 0.14 ms (placo's QP about 0.025 ms of it, the manipulability terms
+about 0.035 ms, the rest building the rows), the band correction and the exact cost about
+0.06 ms (two or three states).
 """
 
 from __future__ import annotations
