@@ -11,6 +11,7 @@ import pytest
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+TIMEOUT_S = 180  # per attempt; a run takes 6-18 s here
 
 
 def require_chromium() -> Path:
@@ -39,17 +40,29 @@ def screenshot(
         "--disable-background-networking",
         "--disable-component-update",
         "--disable-sync",
-        f"--user-data-dir={profile}",
+        # Without it, chromium 156 hung after rendering the full scene (the screenshot never
+        # taken) in 10 of 24 runs here; with it, 0 of 24.
+        "--run-all-compositor-stages-before-draw",
         f"--screenshot={png}",
         f"--window-size={size[0]},{size[1]}",
         "--virtual-time-budget=5000",
         Path(html).resolve().as_uri(),
     ]
-    try:
-        # A 30 MB scene (CURI's .dae meshes) takes ~15 s alone, much longer on a loaded machine.
-        subprocess.run(cmd, capture_output=True, timeout=400, check=False)
-    except subprocess.TimeoutExpired:
-        pytest.fail("headless chromium did not finish within 400 s")
+    # A 30 MB scene (CURI's .dae meshes) takes 6-18 s alone, longer on a loaded machine. A run
+    # that times out is tried once more (a fresh profile), then the test fails.
+    for attempt in range(2):
+        try:
+            subprocess.run(
+                [*cmd[:-1], f"--user-data-dir={profile}-{attempt}", cmd[-1]],  # fresh profile
+                capture_output=True,
+                timeout=TIMEOUT_S,
+                check=False,
+            )
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    else:
+        pytest.fail(f"headless chromium did not finish within {TIMEOUT_S} s, twice")
     assert png.is_file(), "chromium wrote no screenshot"
     from PIL import Image
 
