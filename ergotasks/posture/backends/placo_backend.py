@@ -47,9 +47,10 @@ without extra QP variables. (A pair of opposite soft half-spaces ``a q <= c``, `
 gives the same cost, but placo adds a slack variable per half-space: measured on the shared
 recording, the QP then took about 48 us instead of 24 us.) Without the slacks, placo's
 active-set solver (eiquadprog) sometimes reports a feasible but degenerate QP as infeasible
-(3 steps in about 2,800 on every seventh recording frame, e.g. at a score kink with a joint
-exactly on its breakpoint); the trust-region loop retries such a step with a smaller radius
-(:class:`~ergotasks.posture.trust_region.TrustRegionOptions` ``step_retries``).
+(measured: 4 of 19,068 steps of cold solves of all 1,314 recording frames, e.g. at a score
+kink with a joint exactly on its breakpoint); the trust-region loop retries such a step with
+a smaller radius (:class:`~ergotasks.posture.trust_region.TrustRegionOptions`
+``step_retries``), and all 1,314 solves converged.
 
 **Second-order manipulability term.** The manipulability residuals m_a - m0 stay large at the
 optimum (m0 is a reference, not a reachable target), so Gauss-Newton (which drops
