@@ -407,6 +407,17 @@ def test_a_lower_start_wins_and_the_work_adds_up(descent_problem, probe) -> None
     assert np.all(np.diff(history) < 0) and history[-1] == pytest.approx(multi.cost_opt)
 
 
+@pytest.mark.parametrize("probe_radius, first", [(0.3, 0.3), (None, 0.2)])
+def test_a_probe_starts_with_its_own_radius(descent_problem, probe_radius, first) -> None:
+    step, radii = failing_step(descent_problem, np.inf)  # never fails: records the radii
+    one = trust_region_solve(descent_problem, descent_step(descent_problem), "test", FEW)
+    multistart_solve(
+        descent_problem, step, "test", (NEUTRAL_POSTURE,), 3, FEW, probe_radius=probe_radius
+    )
+    assert radii[0] == FEW.initial_radius  # the run from q_init
+    assert radii[one.iterations] == first  # the probe's first step
+
+
 def test_a_start_ending_higher_keeps_the_first_optimum(descent_problem) -> None:
     step = descent_step(descent_problem)
     one = multistart_solve(descent_problem, step, "test", starts=(), options=FEW)
@@ -476,6 +487,8 @@ def test_a_failure_outside_the_step_is_a_solver_failure(descent_problem) -> None
         ({"probe_iterations": 0}, "probe_iterations"),
         ({"probe_iterations": 2.5}, "probe_iterations"),
         ({"probe_iterations": True}, "probe_iterations"),
+        ({"probe_radius": 0.0}, "probe_radius"),
+        ({"probe_radius": float("nan")}, "probe_radius"),
     ],
 )
 def test_multistart_validates_its_inputs(descent_problem, kwargs, match) -> None:

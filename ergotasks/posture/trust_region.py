@@ -29,7 +29,8 @@ q_init; the problem itself (posture target, band, infeasibility check) still ref
 **Several starts** (:func:`multistart_solve`). Eq. 8 is not convex (separate basins exist,
 with a cost barrier between them), so a cold solve of a back end also tries other start
 postures, by default :data:`NEUTRAL_POSTURE`: each is probed for
-:data:`NEUTRAL_PROBE_ITERATIONS` iterations, continued to convergence only when the probe is
+:data:`NEUTRAL_PROBE_ITERATIONS` iterations (from a first radius of
+:data:`PROBE_INITIAL_RADIUS`), continued to convergence only when the probe is
 already lower than the best optimum so far, and the lowest optimum is kept. The placo and mink
 back ends both use it, so they share one strategy.
 """
@@ -71,6 +72,11 @@ DEFAULT_STARTS = (NEUTRAL_POSTURE,)
 #: 1e-4 relative on every posture) and tell the basins apart at about a fifth of the cost of a
 #: full second solve; 3 iterations ended higher on 22 of the 263 (by up to 0.8 %).
 NEUTRAL_PROBE_ITERATIONS = 4
+#: First trust-region radius of a probe [rad] (the other start postures are far from q_init, and
+#: the first steps from them are bounded by the radius). Measured with placo on the same 263
+#: postures: 0.4 rad takes 4 % fewer iterations than the back end's 0.1, with the same final
+#: costs (within 3e-5 relative).
+PROBE_INITIAL_RADIUS = 0.4
 
 
 @dataclass(frozen=True)
@@ -265,6 +271,7 @@ def multistart_solve(
     probe_iterations: int = NEUTRAL_PROBE_ITERATIONS,
     options: TrustRegionOptions | None = None,
     q_start: np.ndarray | None = None,
+    probe_radius: float | None = PROBE_INITIAL_RADIUS,
 ) -> PostureResult:
     """Minimise eq. 8 from q_init (or the warm start ``q_start``) and from each of ``starts``.
 
@@ -272,7 +279,8 @@ def multistart_solve(
     2. Unless it is ``infeasible_start``, for each posture x of ``starts`` (8,) [rad], in order:
        x is corrected onto the band (:func:`correct_onto_band`) and skipped unless it is
        feasible and cheaper than q_init; otherwise a probe of ``probe_iterations`` iterations
-       runs from it (a trust-region run warm-started at x), and if the probe ends ``ok`` and
+       runs from it (a trust-region run warm-started at x, first radius ``probe_radius``;
+       None: that of ``options``), and if the probe ends ``ok`` and
        strictly lower than the best optimum so far it is continued from its end to
        convergence (within ``options.max_iterations`` in all) and becomes the best.
 
@@ -291,10 +299,12 @@ def multistart_solve(
         probe_iterations: Iterations of each probe, >= 1.
         options: Trust-region settings (default :class:`TrustRegionOptions`).
         q_start: Optional warm start of the first run (8,) [rad].
+        probe_radius: First trust-region radius of each probe [rad] (default
+            :data:`PROBE_INITIAL_RADIUS`; None: ``options.initial_radius``).
 
     Raises:
         InputError: a start or ``q_start`` that is not 8 finite angles, or a bad
-            ``probe_iterations``.
+            ``probe_iterations`` or ``probe_radius``.
     """
     opts = options or TrustRegionOptions()
     if (
@@ -303,6 +313,9 @@ def multistart_solve(
         or probe_iterations < 1
     ):
         raise InputError(f"probe_iterations must be an integer >= 1, got {probe_iterations!r}")
+    first_radius = opts.initial_radius if probe_radius is None else probe_radius
+    if not (isinstance(first_radius, (int, float)) and 0 < first_radius < math.inf):
+        raise InputError(f"probe_radius must be a radius > 0 rad or None, got {probe_radius!r}")
     extra = []
     for i, x in enumerate(starts):
         x = np.asarray(x, dtype=float)
@@ -320,7 +333,8 @@ def multistart_solve(
         if not (problem.cost(warm) < init_cost and problem.is_feasible(warm)):
             continue
         cap = min(int(probe_iterations), opts.max_iterations)
-        probe = guarded_solve(problem, step, backend, replace(opts, max_iterations=cap), x)
+        probe_opts = replace(opts, max_iterations=cap, initial_radius=first_radius)
+        probe = guarded_solve(problem, step, backend, probe_opts, x)
         iterations, elapsed = iterations + probe.iterations, elapsed + probe.solve_time_s
         if not (probe.ok and probe.cost_history[-1] < best.cost_history[-1]):
             notes.append(f"{name} ended higher")
