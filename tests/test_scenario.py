@@ -233,6 +233,16 @@ def test_to_dict_round_trips(path: Path, synthetic_csv: Path) -> None:
     json.dumps(resolve(scenario).to_dict(), allow_nan=False)
 
 
+def test_to_dict_keeps_every_controller_gain_and_bound() -> None:
+    """Non-default values of every gain and bound survive the round trip (and reach reports)."""
+    bounds = {k: 2.0 + i for i, k in enumerate(KEYS["controller.bounds"])}
+    gains = {k: 3.0 + i for i, k in enumerate(KEYS["controller.gains"])}
+    s = loads(scenario_text({"controller.bounds": bounds, "controller.gains": gains}))
+    out = s.to_dict()["controller"]
+    assert out["bounds"] == bounds and out["gains"] == gains
+    assert loads(yaml.safe_dump(s.to_dict())) == s
+
+
 def test_readme_documents_every_key() -> None:
     readme = (SCENARIOS / "README.md").read_text()
     for section, keys in KEYS.items():

@@ -38,9 +38,11 @@ from ergotasks.metrics.manipulability import READINGS
 from ergotasks.posture.backends import BACKENDS, DEFAULT_BACKEND
 from ergotasks.posture.problem import DEFAULTS as POSTURE_DEFAULTS
 from ergotasks.scenario.schema import (
+    BOUND_KEYS,
     CONTROLLER_SOLVERS,
     DEFAULT_GRASP_TOLERANCE,
     DISTURBANCE_TYPES,
+    GAIN_KEYS,
     JOINT_CENTRES,
     LENGTH_UNITS,
     PUSH_TARGETS,
@@ -146,21 +148,8 @@ KEYS: dict[str, tuple[str, ...]] = {
         "solver",
         "move_blocks",
     ),
-    "controller.gains": (
-        "stiffness",
-        "damping",
-        "coupling_stiffness",
-        "coupling_damping",
-        "force_gain",
-    ),
-    "controller.bounds": (
-        "u_max",
-        "u_max_angular",
-        "velocity_max",
-        "velocity_max_angular",
-        "tube",
-        "tube_angular",
-    ),
+    "controller.gains": GAIN_KEYS,
+    "controller.bounds": BOUND_KEYS,
     "simulation": ("enabled", "duration", "dt", "disturbances"),
     "simulation.disturbances[push]": ("type", "time", "duration", "target", "force"),
     "simulation.disturbances[load_share]": ("type", "time", "share", "duration"),
@@ -740,18 +729,7 @@ def _controller(root: _Section) -> ControllerSpec:
     g = sec.empty_section("gains")
     g.allow(KEYS["controller.gains"])
     dg = GainsSpec()
-    gains = GainsSpec(
-        **{
-            k: _gain(g, k, getattr(dg, k), dim)
-            for k in (
-                "stiffness",
-                "damping",
-                "coupling_stiffness",
-                "coupling_damping",
-                "force_gain",
-            )
-        }
-    )
+    gains = GainsSpec(**{k: _gain(g, k, getattr(dg, k), dim) for k in GAIN_KEYS})
     b = sec.empty_section("bounds")
     b.allow(KEYS["controller.bounds"])
     units = {
@@ -764,7 +742,7 @@ def _controller(root: _Section) -> ControllerSpec:
     }
     db = BoundsSpec()
     bounds = BoundsSpec(
-        **{k: b.number(k, getattr(db, k), units[k], gt=0.0, allow_inf=True) for k in units}
+        **{k: b.number(k, getattr(db, k), units[k], gt=0.0, allow_inf=True) for k in BOUND_KEYS}
     )
     move_blocks = sec.integer("move_blocks", ge=1) if sec.has("move_blocks") else None
     return ControllerSpec(

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, ClassVar
@@ -437,6 +437,10 @@ class GainsSpec:
     force_gain: float | tuple[float, ...] = 0.0
 
 
+#: The keys of ``controller.gains``: the fields of :class:`GainsSpec`, in order.
+GAIN_KEYS = tuple(f.name for f in fields(GainsSpec))
+
+
 @dataclass(frozen=True)
 class BoundsSpec:
     """MPIC bounds per component, linear and angular; ``inf`` (YAML ``.inf``) means no bound.
@@ -462,6 +466,10 @@ class BoundsSpec:
         """The ``dim`` per-component bound of ``name`` (``u_max``, ``velocity_max``, ``tube``)."""
         lin, ang = getattr(self, name), getattr(self, f"{name}_angular")
         return (lin,) * 3 + ((ang,) * 3 if dim == 6 else ())
+
+
+#: The keys of ``controller.bounds``: the fields of :class:`BoundsSpec`, in order.
+BOUND_KEYS = tuple(f.name for f in fields(BoundsSpec))
 
 
 @dataclass(frozen=True)
@@ -695,21 +703,10 @@ class Scenario:
                 "horizon": c.horizon,
                 "dt": c.dt,
                 "dim": c.dim,
-                "gains": {
-                    k: gain(getattr(c.gains, k))
-                    for k in (
-                        "stiffness",
-                        "damping",
-                        "coupling_stiffness",
-                        "coupling_damping",
-                        "force_gain",
-                    )
-                },
+                "gains": {k: gain(getattr(c.gains, k)) for k in GAIN_KEYS},
                 "coupling": c.coupling,
                 "force_feedback": c.force_feedback,
-                "bounds": {
-                    k: bound(getattr(c.bounds, k)) for k in ("u_max", "velocity_max", "tube")
-                },
+                "bounds": {k: bound(getattr(c.bounds, k)) for k in BOUND_KEYS},
                 "solver": c.solver,
                 "move_blocks": c.move_blocks,
             },
