@@ -30,7 +30,7 @@ def screenshot(
     exe = require_chromium()
     png.parent.mkdir(parents=True, exist_ok=True)
     png.unlink(missing_ok=True)
-    cmd = [
+    flags = [
         str(exe),
         "--headless",
         "--no-sandbox",
@@ -46,14 +46,13 @@ def screenshot(
         f"--screenshot={png}",
         f"--window-size={size[0]},{size[1]}",
         "--virtual-time-budget=5000",
-        Path(html).resolve().as_uri(),
     ]
     # A 30 MB scene (CURI's .dae meshes) takes 6-18 s alone, longer on a loaded machine. A run
     # that times out is tried once more (a fresh profile), then the test fails.
     for attempt in range(2):
         try:
             subprocess.run(
-                [*cmd[:-1], f"--user-data-dir={profile}-{attempt}", cmd[-1]],  # fresh profile
+                [*flags, f"--user-data-dir={profile}-{attempt}", Path(html).resolve().as_uri()],
                 capture_output=True,
                 timeout=TIMEOUT_S,
                 check=False,

@@ -60,6 +60,8 @@ StepFunction = Callable[[PostureState, float], np.ndarray]
 #: state evaluations of a cold solve but raises the online iterations per frame from 1.6 to
 #: 2.4 on the shared recording (warm starts then sit a little off the band edge).
 BAND_TOL = 1e-12
+#: Factor on the trust-region radius after a rejected or failed step.
+SHRINK = 0.25
 #: Default second start of a cold solve (:func:`multistart_solve`): the posture minimising every
 #: score variant (arms hanging, elbows at 60 deg of flexion) [rad], (q_left, q_right).
 NEUTRAL_POSTURE = np.array([0.0, 0.0, 0.0, -np.pi / 6.0] * 2)
@@ -185,14 +187,14 @@ def trust_region_solve(
             dq = np.asarray(step(state, radius), dtype=float)
         except ErgotasksError as exc:
             failed += 1
-            if failed > opts.step_retries or radius * 0.25 < opts.min_radius:
+            if failed > opts.step_retries or radius * SHRINK < opts.min_radius:
                 status, message = (
                     "solver_failure",
                     f"{backend} step failed at iteration {it}: {exc}",
                 )
                 break
             retried += 1
-            radius *= 0.25
+            radius *= SHRINK
             continue
         failed = 0
         largest = float(np.abs(dq).max()) if dq.shape == q.shape else math.nan
@@ -221,7 +223,7 @@ def trust_region_solve(
                 status, message = "converged", "cost improvement below tolerance"
                 break
         else:
-            radius *= 0.25
+            radius *= SHRINK
             if radius < opts.min_radius:
                 status, message = "converged", f"trust region below {opts.min_radius:g} rad"
                 break

@@ -306,11 +306,10 @@ def placo_urdf(model: HumanModel) -> str:
     if "</robot>" not in urdf:
         raise ModelError("the generated human URDF has no closing </robot> tag")
     virtual = ""
-    for name in (EPIGRAPH_JOINT, *KINK_JOINTS, *ROW_JOINTS):
-        lower = {EPIGRAPH_JOINT: -VIRTUAL_RANGE}.get(name, 0.0)
-        upper = VIRTUAL_RANGE
-        if name in ROW_JOINTS:
-            lower, upper = -ROW_RANGE, ROW_RANGE
+    limits = {EPIGRAPH_JOINT: (-VIRTUAL_RANGE, VIRTUAL_RANGE)}
+    limits.update(dict.fromkeys(KINK_JOINTS, (0.0, VIRTUAL_RANGE)))
+    limits.update(dict.fromkeys(ROW_JOINTS, (-ROW_RANGE, ROW_RANGE)))
+    for name, (lower, upper) in limits.items():
         virtual += (
             f'  <link name="{name}_link" />\n'
             f'  <joint name="{name}" type="prismatic">\n'
@@ -504,8 +503,9 @@ class PlacoPostureSolver:
         return self.robot.state.q[_ARM] - q0
 
     @staticmethod
-    def _curvature_rows(manip: ArmTerms, beta: float, m0: float) -> tuple[list, list]:
-        """Per arm, rows R (k, 4) with R^T R the positive part of 2 beta (m_a - m0) hess m_a.
+    def _curvature_rows(manip: ArmTerms, beta: float, m0: float) -> list[list[list[float]]]:
+        """Per arm [left, right], rows R (k, 4) with R^T R the positive part of
+        2 beta (m_a - m0) hess m_a.
 
         One symmetric eigendecomposition (LAPACK ``dsyevd``) of each arm's (4, 4) matrix; each
         eigenvalue above 1e-12 gives the row sqrt(lambda) v^T (as lists of 4 floats).
