@@ -618,8 +618,10 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """JSON- and YAML-ready content, every default filled in.
 
-        ``loads(yaml.safe_dump(s.to_dict()))`` gives back an equal scenario. ``source`` and
-        ``overrides`` are not part of it (add them to a report yourself).
+        ``loads(yaml.safe_dump(s.to_dict()))`` gives back an equal scenario, except for an
+        infinite controller bound: it is written as None (strict JSON), which loads back as
+        the default. ``source`` and ``overrides`` are not part of it (add them to a report
+        yourself).
         """
         s = self.subject
         subject: dict[str, Any] = {"mass": s.mass}
