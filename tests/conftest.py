@@ -12,6 +12,7 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 DEMO_CSV = SHARED / "data" / "cocarry_demo_subject1.csv"
 DEMO_EXPECTED = SHARED / "data" / "cocarry_demo_subject1.expected.json"
+FULLBODY_CSV = SHARED / "data" / "cocarry_demo_subject1_fullbody.csv"
 
 
 @pytest.fixture

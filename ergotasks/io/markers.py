@@ -50,6 +50,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ergotasks.exceptions import RecordingError, one_line
+from ergotasks.io.motive import is_motive_csv, read_motive_csv
 from ergotasks.io.points import UNITS, PointSet, resolve_units, scaled
 from ergotasks.io.recording import (
     EXTRA_MARKER_NAMES,
@@ -136,6 +137,8 @@ class MarkerSet:
         shoulder_offset_m, elbow_offset_m: (value, assumed SD) [m], as
             :data:`DEFAULT_SHOULDER_OFFSET`, :data:`DEFAULT_ELBOW_OFFSET`.
         description: One line on the set's convention and source.
+        whole_body_together: Use the whole-body joints only when every one is found
+            (otherwise the arms alone, with a note naming what is missing).
     """
 
     name: str
@@ -145,6 +148,7 @@ class MarkerSet:
     shoulder_offset_m: tuple[float, float] = DEFAULT_SHOULDER_OFFSET
     elbow_offset_m: tuple[float, float] = DEFAULT_ELBOW_OFFSET
     description: str = ""
+    whole_body_together: bool = False
 
     def labels(self, joint: str) -> tuple[str, ...]:
         """The labels a joint's rule reads (a medial epicondyle included)."""
@@ -192,6 +196,14 @@ def _bvh_rule(side: str, joint: str) -> Rule | None:
     return (f"{side.capitalize()}{names[joint]}",)
 
 
+def _motive_rule(side: str, joint: str) -> Rule | None:
+    s = side[:1].upper()
+    bones = {"shoulder": "UArm", "elbow": "FArm", "wrist": "Hand"}
+    bones |= {"hip": "Thigh", "knee": "Shin", "ankle": "Foot"}
+    trunk = {"pelvis": "Hip", "spine": "Ab", "neck": "Head", "head_top": "HeadTop"}
+    return (f"{s}{bones[joint]}",) if side else (trunk[joint],)
+
+
 def _pig_rule(side: str, joint: str) -> Rule | None:
     s = side[:1].upper()
     if joint == "shoulder":
@@ -218,6 +230,16 @@ BUILTIN_SETS: dict[str, MarkerSet] = {
         _EXTRAS,
         description="BVH joints: Left/RightArm, Left/RightForeArm, Left/RightHand (shoulder, "
         "elbow, wrist); Hips, Spine, Neck, Head; Left/RightUpLeg, Left/RightLeg, Left/RightFoot",
+    ),
+    "motive": MarkerSet(
+        "motive",
+        _side_joints(_motive_rule),
+        _EXTRAS,
+        description="OptiTrack Motive skeleton bones (a bone's position is its proximal joint): "
+        "LUArm/RUArm, LFArm/RFArm, LHand/RHand (shoulder, elbow, wrist); Hip, Ab, Head "
+        "(pelvis, lower spine, base of the head) and the HeadTop marker; LThigh/RThigh, "
+        "LShin/RShin, LFoot/RFoot (hip, knee, ankle)",
+        whole_body_together=True,
     ),
     "plug-in-gait": MarkerSet(
         "plug-in-gait",
@@ -295,9 +317,12 @@ class Marked(NamedTuple):
 
 # ------------------------------------------------------------------------------ readers
 def read_csv_points(path: Path) -> PointSet:
-    """Labelled points of a CSV (metres by the project's convention): today's layout
+    """Labelled points of a CSV: a Motive export (:func:`ergotasks.io.motive.read_motive_csv`),
+    else metres by the project's convention: today's layout
     (:func:`ergotasks.io.recording.read_csv`, every arm column) as it reads it, else
     ``time_s`` and every ``{label}_{x,y,z}`` column triple (``_X`` ... too; bad cells NaN)."""
+    if is_motive_csv(path):
+        return read_motive_csv(path)
     if _has_joint_columns(path):
         rec = read_csv(path)  # the fast reader; its arrays are kept (no copy)
         return PointSet(rec.time, {**rec.markers, **rec.extra}, rec.source)
@@ -513,7 +538,7 @@ def _required_labels(marker_set: MarkerSet, joint: str) -> tuple[str, ...]:
 
 
 def _detect(keys: Mapping[str, str | None]) -> MarkerSet | None:
-    for name in ("ergotasks", "bvh"):
+    for name in ("ergotasks", "bvh", "motive"):
         if not _missing(BUILTIN_SETS[name], keys, MARKER_NAMES):
             return BUILTIN_SETS[name]
     return None
@@ -526,7 +551,8 @@ def _pig_hint(keys: Mapping[str, str | None]) -> str:
 
 
 def detect(points: PointSet) -> MarkerSet:
-    """The set whose arm labels are all in ``points``: the project's names, else BVH's.
+    """The set whose arm labels are all in ``points``: the project's names, else BVH's, else
+    Motive's skeleton bones.
 
     Raises:
         RecordingError: neither; the message names what each expects (and suggests
@@ -547,6 +573,7 @@ def _fail(points, marker_set, keys, hint="", auto=False):
     what = (
         "labels match no marker set: expected the joint names left_shoulder ... right_wrist "
         "or the BVH joints LeftArm, LeftForeArm, LeftHand, RightArm, RightForeArm, RightHand "
+        "or the Motive bones LUArm, LFArm, LHand, RUArm, RFArm, RHand "
         "(or give --markers NAME|MAP.yaml)"
         if auto
         else f"marker set {marker_set.name}: missing labels ({'; '.join(missing)}); the set "
@@ -676,6 +703,13 @@ def apply_marker_set(
     centres: dict[str, np.ndarray] = {}
     info: dict[str, dict[str, Any]] = {}
     notes: list[str] = []
+    absent = [j for j in EXTRA_MARKER_NAMES if j in marker_set.joints and j not in used]
+    if marker_set.whole_body_together and absent and any(j in used for j in _EXTRAS):
+        used = {j: r for j, r in used.items() if j not in _EXTRAS}
+        notes.append(
+            "whole-body joints not used, the arms only: missing "
+            + "; ".join(marker_set.describe(j) for j in absent)
+        )
     trunk_note = None
     for joint, rule in used.items():  # joint-centre labels and shoulders first
         if isinstance(rule, Acromion):
@@ -859,7 +893,8 @@ def read_marked(
     """
     path = Path(path)
     marker_set = load_marker_set(markers)
-    if marker_set is None and _reader(path, fmt) is read_csv_points:  # which labels, then?
+    csv_labels = _reader(path, fmt) is read_csv_points and not is_motive_csv(path)
+    if marker_set is None and csv_labels:  # which labels, then?
         try:
             points = read_points(path, fmt)
             keys = _index_labels(points)
@@ -899,7 +934,7 @@ def read_marked(
 
     rot = rotation_between(up_vector(points.up), up_vector("z")).rotation
     if on_message is not None:
-        kind = (fmt or path.suffix.lstrip(".")).upper()
+        kind = "Motive" if is_motive_csv(path) else (fmt or path.suffix.lstrip(".")).upper()
         on_message(
             f"{points.source}: {points.up} up (the {kind} convention) turned to z up; "
             f"--up {points.up} keeps the file's axes"
