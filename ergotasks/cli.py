@@ -404,6 +404,24 @@ def _cmd_live(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_natnet(args: argparse.Namespace) -> int:
+    from ergotasks.live.natnet import bridge_natnet
+
+    bridge_natnet(
+        args.server,
+        args.to,
+        local=args.local,
+        command_port=args.command_port,
+        markers=args.markers,
+        up=args.up,
+        frames=args.frames,
+        wait_s=args.wait,
+        timeout_s=args.timeout,
+        log=lambda m: print(m, file=sys.stderr),
+    )
+    return 0
+
+
 def _print_summary(summary: dict, out: Path) -> None:
     s = summary["scores"]["linear"]
     print(
@@ -614,6 +632,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_load_direction(p)
     p.set_defaults(func=_cmd_live)
+    p = sub.add_parser(
+        "natnet", help="publish an OptiTrack NatNet stream (Motive, unicast) as a marker stream"
+    )
+    p.add_argument("--server", required=True, metavar="HOST", help="Motive's address")
+    p.add_argument("--to", required=True, metavar="URL", help="tcp://HOST:PORT to bind")
+    p.add_argument(
+        "--local", default="127.0.0.1", metavar="HOST", help="this machine's address (default "
+        "127.0.0.1)"
+    )  # fmt: skip
+    p.add_argument("--command-port", type=int, default=1510, help="NatNet command port (1510)")
+    _add_markers(p)
+    p.add_argument(
+        "--up",
+        type=_up_axis,
+        default=None,
+        metavar="AXIS",
+        help="the stream's vertical (default: the skeleton's Hip-to-Head axis, else y)",
+    )
+    p.add_argument("--frames", type=int, default=None, help="stop after N frames")
+    p.add_argument(
+        "--wait", type=float, default=30.0, help="wait for a subscriber and the server [s]"
+    )
+    p.add_argument("--timeout", type=float, default=2.0, help="stall timeout [s] (default 2)")
+    p.set_defaults(func=_cmd_natnet)
     p = sub.add_parser("demo", help="assess a bundled synthetic recording (no input needed)")
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
     p.add_argument("--height", type=float, default=1.74, help="subject height [m]")

@@ -40,7 +40,7 @@ from ergotasks.exceptions import RecordingError
 from ergotasks.io.points import PointSet
 from ergotasks.io.recording import check_file, read_csv_rows
 
-__all__ = ["is_motive_csv", "read_motive_csv"]
+__all__ = ["is_motive_csv", "read_motive_csv", "vertical_axis"]
 
 _UNITS = {"meters": "m", "metres": "m", "centimeters": "cm", "centimetres": "cm"}
 _UNITS |= {"millimeters": "mm", "millimetres": "mm", "m": "m", "cm": "cm", "mm": "mm"}
@@ -119,7 +119,7 @@ def read_motive_csv(path: str | Path) -> PointSet:
         units=units,
         units_origin="the Length Units field" if units else "",
         default_units="m",
-        up=_vertical(points),
+        up=vertical_axis(points),
     )
 
 
@@ -159,7 +159,7 @@ def _numbers(row: list[str], width: int) -> list[float]:
     return out
 
 
-def _vertical(points: dict[str, np.ndarray]) -> str:
+def vertical_axis(points: dict[str, np.ndarray]) -> str:
     """``y`` (Motive's convention), or the axis from the skeleton's Hip to its Head."""
     by_key = {name.rsplit(":", 1)[-1].lower(): p for name, p in points.items()}
     if "hip" not in by_key or "head" not in by_key:
