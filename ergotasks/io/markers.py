@@ -59,6 +59,7 @@ from ergotasks.io.recording import (
     TIME_COLUMN,
     Recording,
     check_file,
+    numeric_table,
     read_csv,
     read_csv_rows,
 )
@@ -333,7 +334,7 @@ def read_csv_points(path: Path) -> PointSet:
     header = [h.strip() for h in rows[0]]
     if TIME_COLUMN not in header:
         raise RecordingError(f"{path}: no {TIME_COLUMN} column (header: {', '.join(header)})")
-    data = np.array([[_number(r, k) for k in range(len(header))] for r in rows[1:]], dtype=float)
+    data = numeric_table(rows[1:], len(header))
     time = data[:, header.index(TIME_COLUMN)]
     if not np.all(np.isfinite(time)):
         bad = int(np.flatnonzero(~np.isfinite(time))[0])
@@ -350,13 +351,6 @@ def read_csv_points(path: Path) -> PointSet:
 
 def _index(header: list[str], *names: str) -> int | None:
     return next((header.index(n) for n in names if n in header), None)
-
-
-def _number(row: list[str], k: int) -> float:
-    try:
-        return float(row[k])
-    except (IndexError, ValueError):
-        return np.nan
 
 
 def _read_c3d(path: Path) -> PointSet:

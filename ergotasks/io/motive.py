@@ -38,7 +38,7 @@ import numpy as np
 
 from ergotasks.exceptions import RecordingError
 from ergotasks.io.points import PointSet
-from ergotasks.io.recording import check_file, read_csv_rows
+from ergotasks.io.recording import check_file, numeric_table, read_csv_rows
 
 __all__ = ["is_motive_csv", "read_motive_csv", "vertical_axis"]
 
@@ -97,8 +97,7 @@ def read_motive_csv(path: str | Path) -> PointSet:
     body = [r for r in rows[frame_row + 1 :] if any(c.strip() for c in r)]
     if not body:
         raise RecordingError(f"{path}: no data rows after the header (line {frame_row + 1})")
-    width = max(len(axes), max(len(r) for r in body))
-    data = np.array([_numbers(r, width) for r in body])
+    data = numeric_table(body, max(len(axes), max(len(r) for r in body)))
     time = data[:, 1]
     if not np.all(np.isfinite(time)):
         bad = int(np.flatnonzero(~np.isfinite(time))[0])
@@ -147,16 +146,6 @@ def _position_columns(names, types, kinds, axes) -> dict[str, list[int]]:
 
 def _cell(row: list[str], k: int) -> str:
     return row[k].strip() if k < len(row) else ""
-
-
-def _numbers(row: list[str], width: int) -> list[float]:
-    out = [np.nan] * width
-    for k, c in enumerate(row):
-        try:
-            out[k] = float(c)
-        except ValueError:
-            pass  # an empty cell: occluded
-    return out
 
 
 def vertical_axis(points: dict[str, np.ndarray]) -> str:

@@ -230,15 +230,7 @@ def read_csv(path: str | Path) -> Recording:
     body = [r for r in rows[1:] if any(cell.strip() for cell in r)]
     if not body:
         raise RecordingError(f"{path}: no data rows after the header")
-    data = np.full((len(body), len(required)), np.nan)
-    for i, row in enumerate(body):
-        for j, col in enumerate(required):
-            k = index[col]
-            if k < len(row):
-                try:
-                    data[i, j] = float(row[k])
-                except ValueError:
-                    pass  # stays NaN; reported per frame
+    data = numeric_table(body, len(header))[:, [index[c] for c in required]]  # bad cells NaN
     time = data[:, 0]
     if np.any(~np.isfinite(time)):
         bad = int(np.flatnonzero(~np.isfinite(time))[0])
@@ -250,19 +242,29 @@ def read_csv(path: str | Path) -> Recording:
 def _read_extra(header: list[str], body: list[list[str]]) -> dict[str, np.ndarray]:
     """The optional whole-body joints whose three columns are all in ``header``
     (bad cells NaN)."""
-    extra = {}
-    for name in EXTRA_MARKER_NAMES:
-        cols = [f"{name}_{a}" for a in "xyz"]
-        if all(c in header for c in cols):
-            idx = [header.index(c) for c in cols]
-            extra[name] = np.array([[_cell(row, k) for k in idx] for row in body])
-    return extra
+    wanted = [n for n in EXTRA_MARKER_NAMES if all(f"{n}_{a}" in header for a in "xyz")]
+    if not wanted:
+        return {}
+    table = numeric_table(body, len(header))
+    return {n: table[:, [header.index(f"{n}_{a}") for a in "xyz"]] for n in wanted}
 
 
-def _cell(row: list[str], k: int) -> float:
+def numeric_table(rows: list[list[str]], width: int) -> np.ndarray:
+    """``rows`` of text cells as a (len(rows), width) float array: a cell that is empty,
+    missing or not a number is NaN (cells beyond ``width`` are ignored)."""
+    padded = [r if len(r) == width else (r + [""] * width)[:width] for r in rows]
     try:
-        return float(row[k])
-    except (IndexError, ValueError):
+        return np.array(padded, dtype=float).reshape(len(rows), width)
+    except ValueError:  # an empty or non-numeric cell somewhere: cell by cell
+        return np.array([[_number(c) for c in r] for r in padded], dtype=float).reshape(
+            len(rows), width
+        )
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
         return np.nan
 
 
