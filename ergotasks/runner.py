@@ -145,11 +145,70 @@ class ScenarioRun:
     def optimise(self) -> None:
         opt = self.scenario.optimization
         self.problem = PostureProblem(self.subject.model, self.subject.q, **opt.problem_kwargs())
+        if opt.trunk:
+            self._optimise_trunk()
+            return self._report_posture(*self._trunk_assessments())
         self.posture: PostureResult = optimize_posture(self.problem, opt.backend)
         torso = self.subject.torso
         self.posture_dict = self.posture.to_dict(torso)
         init = posture_assessment(self.problem, self.posture.q_init)
         opt_a = posture_assessment(self.problem, self.posture.q_opt)
+        self._report_posture(init, opt_a)
+
+    def human_frame(self, q: np.ndarray) -> Any:
+        """The arm model's torso frame in the scene at posture q: the subject's, or with
+        ``optimization.trunk`` the one the trunk angles q[8:11] put on the thorax."""
+        if len(q) == 8:
+            return self.subject.torso
+        from ergotasks.tasks.trunk import TRUNK_COLUMNS
+
+        return self.subject.body.arm_frame(np.asarray(q)[TRUNK_COLUMNS])
+
+    def _optimise_trunk(self) -> None:
+        """``optimization.trunk``: the trunk problem (:mod:`ergotasks.posture.trunk`) of the
+        subject's body, the arms' eq. 8 with the load direction given in the scene frame."""
+        from ergotasks.posture.trunk import (
+            TRUNK_DEFAULTS,
+            TrunkPostureProblem,
+            solve_trunk,
+            trunk_result_dict,
+        )
+
+        opt = self.scenario.optimization
+        weight = TRUNK_DEFAULTS["trunk_weight"] if opt.trunk_weight is None else opt.trunk_weight
+        self.trunk_problem = TrunkPostureProblem(
+            self.problem, self.subject.body, np.array(opt.load_direction), trunk_weight=weight
+        )
+        self.posture = solve_trunk(self.trunk_problem, opt.backend)
+        self.posture_dict = trunk_result_dict(self.posture)
+        d = self.posture_dict
+        self.report["trunk"] = {
+            "reba_score_init": d["reba_score_init"],
+            "reba_score_opt": d["reba_score_opt"],
+            "reba_init": d["reba_init"],
+            "reba_opt": d["reba_opt"],
+            "trunk_deg": {
+                "initial": {k: float(np.degrees(v)) for k, v in d["q_init"]["trunk"].items()},
+                "optimized": {k: float(np.degrees(v)) for k, v in d["q_opt"]["trunk"].items()},
+            },
+            "trunk_score_init": d["trunk_score_init"],
+            "trunk_score_opt": d["trunk_score_opt"],
+            "trunk_weight": weight,
+            "simulated_torso": "the optimised torso frame, fixed during the carry",
+        }
+
+    def _trunk_assessments(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """:func:`posture_assessment` of the arms at the initial and the optimised trunk (the
+        load direction in the arm frame turns with the trunk)."""
+        from dataclasses import replace
+
+        out = []
+        for x in (self.posture.q_init, self.posture.q_opt):
+            u = self.trunk_problem.state(x).load_direction
+            out.append(posture_assessment(replace(self.problem, load_direction=u), x[:8]))
+        return out[0], out[1]
+
+    def _report_posture(self, init: dict[str, Any], opt_a: dict[str, Any]) -> None:
         variant = self.problem.variant
         self.report["ergonomics"] = {
             "variant": variant,
@@ -181,7 +240,8 @@ class ScenarioRun:
 
         def wrists(q: np.ndarray) -> np.ndarray:
             pts = self.subject.model.fk(q[LEFT], q[RIGHT])
-            return self.subject.torso.to_world(np.stack([pts["left"].wrist, pts["right"].wrist]))
+            frame = self.human_frame(q)  # the new shoulders with optimization.trunk
+            return frame.to_world(np.stack([pts["left"].wrist, pts["right"].wrist]))
 
         self.wrist_init = wrists(self.posture.q_init)
         self.wrist_opt = wrists(self.posture.q_opt)
@@ -413,7 +473,7 @@ def simulate_stage(run: ScenarioRun) -> None:
         config,
         q_init=run.q_robot_init,
         human=run.subject.model,
-        human_frame=run.subject.torso,
+        human_frame=run.human_frame(q1),  # optimization.trunk: the optimised torso, fixed
         human_q_init=np.stack([q0[LEFT], q0[RIGHT]]),
         human_q_target=np.stack([q1[LEFT], q1[RIGHT]]),
     )

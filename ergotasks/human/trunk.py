@@ -74,6 +74,17 @@ TORSO_LINK = "torso"
 
 _X, _Y, _Z = np.eye(3)
 
+#: Heights above the floor and breadths as fractions of body height H, Drillis and Contini
+#: (1966) in D. A. Winter, *Biomechanics and Motor Control of Human Movement*, 4th ed.,
+#: Fig. 4.1: shoulder (acromion) 0.818 H, hip (greater trochanter) 0.530 H, knee 0.285 H,
+#: ankle 0.039 H, hip breadth 0.191 H (the shoulder breadth, 0.259 H, is
+#: :data:`ergotasks.human.anthropometry.SHOULDER_WIDTH_FRACTION`).
+SHOULDER_HEIGHT_FRACTION = 0.818
+HIP_HEIGHT_FRACTION = 0.530
+KNEE_HEIGHT_FRACTION = 0.285
+ANKLE_HEIGHT_FRACTION = 0.039
+HIP_BREADTH_FRACTION = 0.191
+
 
 def _deg(lo: float, hi: float) -> tuple[float, float]:
     return (math.radians(lo), math.radians(hi))
@@ -207,6 +218,35 @@ class BodyGeometry:
             ArmGeometry("right", self.shoulder_in_torso("right"), upper_arm, forearm),
             self.body_mass,
             source=f"body {self.source}",
+        )
+
+    @classmethod
+    def from_height(cls, height: float, body_mass: float = 70.0) -> BodyGeometry:
+        """A body of height H [m] from the fractions above (:data:`SHOULDER_HEIGHT_FRACTION`
+        ...): thigh (0.530 - 0.285) H, shank (0.285 - 0.039) H, so the straight legs put the
+        ankles 0.039 H above the floor; shoulders 0.259 H apart at 0.818 H; head_top at H,
+        the neck joint at shoulder height (head length 0.182 H). Two ergotasks choices, both
+        inside the ranges of the shared full-body recording's fit: the hip centres a quarter
+        of the hip breadth either side of the pelvis centre (0.048 H), the lumbar joint
+        midway between hip and shoulder heights (0.144 H above the hips)."""
+        h = float(height)
+        if not (math.isfinite(h) and 0.5 <= h <= 2.5):
+            raise InputError(f"body height must be in [0.5, 2.5] m, got {height!r}")
+        trunk = 0.5 * (SHOULDER_HEIGHT_FRACTION - HIP_HEIGHT_FRACTION) * h
+        hip = 0.25 * HIP_BREADTH_FRACTION * h
+        half = 0.5 * anthro.SHOULDER_WIDTH_FRACTION * h
+        return cls(
+            lumbar=np.array([0.0, 0.0, trunk]),
+            left_hip=np.array([0.0, hip, 0.0]),
+            right_hip=np.array([0.0, -hip, 0.0]),
+            left_shoulder=np.array([0.0, half, trunk]),
+            right_shoulder=np.array([0.0, -half, trunk]),
+            neck=np.array([0.0, 0.0, trunk]),
+            head_length=(1.0 - SHOULDER_HEIGHT_FRACTION) * h,
+            thigh=(HIP_HEIGHT_FRACTION - KNEE_HEIGHT_FRACTION) * h,
+            shank=(KNEE_HEIGHT_FRACTION - ANKLE_HEIGHT_FRACTION) * h,
+            body_mass=float(body_mass),
+            source=f"height {h:.3f} m",
         )
 
     def joints(self) -> tuple[Joint, ...]:

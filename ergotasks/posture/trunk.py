@@ -117,15 +117,32 @@ class TrunkBody:
         """The body of frame ``frame`` of ``fit``, with the arm frame ``arm_frame`` (world,
         that frame's IK torso frame) fixed on its thorax."""
         k = int(frame)
-        q = np.asarray(fit.q[k], dtype=float).copy()
         base = TorsoFrame(np.asarray(fit.base.origin[k]), np.asarray(fit.base.rotation[k]))
-        body = cls(fit.geometry, q, base, TorsoFrame(np.zeros(3), np.eye(3)))
+        return cls.with_arm_frame(fit.geometry, fit.q[k], base, arm_frame)
+
+    @classmethod
+    def with_arm_frame(
+        cls, geometry: BodyGeometry, q_body: np.ndarray, base: TorsoFrame, arm_frame: TorsoFrame
+    ) -> TrunkBody:
+        """The body at ``q_body`` on the pelvis frame ``base`` (world), with the arm frame
+        ``arm_frame`` (world, at q_body) fixed on its thorax."""
+        q = np.asarray(q_body, dtype=float).copy()
+        body = cls(geometry, q, base, TorsoFrame(np.zeros(3), np.eye(3)))
         torso = body.torso_world(body.theta_init)
         offset = TorsoFrame(
             torso.to_torso(np.asarray(arm_frame.origin)),
             torso.rotation.T @ np.asarray(arm_frame.rotation),
         )
-        return cls(fit.geometry, q, base, offset)
+        return cls(geometry, q, base, offset)
+
+    def moved(self, frame: TorsoFrame) -> TrunkBody:
+        """The same body in another world: ``p_new = frame.to_world(p)`` (a rigid map, e.g.
+        capture to scene frame); the arm frame moves with it."""
+        origin = frame.to_world(np.asarray(self.base.origin))
+        return TrunkBody(
+            self.geometry, self.q_body, TorsoFrame(origin, frame.rotation @ self.base.rotation),
+            self.arm_offset,
+        )  # fmt: skip
 
     @property
     def theta_init(self) -> np.ndarray:

@@ -37,10 +37,13 @@ import yaml
 from ergotasks.exceptions import ScenarioError, one_line
 from ergotasks.human.arm import JOINT_DESCRIPTIONS, JOINT_LIMITS, JOINT_NAMES
 from ergotasks.human.torso import up_vector
+from ergotasks.human.trunk import JOINT_LIMITS as BODY_LIMITS
+from ergotasks.human.trunk import JOINT_NAMES as BODY_JOINTS
 from ergotasks.metrics.ergonomics import VARIANTS
 from ergotasks.metrics.manipulability import READINGS
 from ergotasks.posture.backends import BACKENDS, DEFAULT_BACKEND
 from ergotasks.posture.problem import DEFAULTS as POSTURE_DEFAULTS
+from ergotasks.posture.trunk import TRUNK_DEFAULTS
 from ergotasks.scenario.schema import (
     BOUND_KEYS,
     CONTROLLER_SOLVERS,
@@ -124,8 +127,10 @@ KEYS: dict[str, tuple[str, ...]] = {
         "markers",
         "recording",
         "up",
+        "body_deg",
     ),
     "subject.joint_angles_deg": SIDES,
+    "subject.body_deg": BODY_JOINTS,
     "subject.markers": JOINT_CENTRES,
     "subject.recording": ("file", "frame", "format", "markers", "units"),
     "subject.recording.markers": JOINT_CENTRES,
@@ -154,6 +159,8 @@ KEYS: dict[str, tuple[str, ...]] = {
         "reading",
         "load_direction",
         "backend",
+        "trunk",
+        "trunk_weight",
     ),
     "reference": ("type", "duration", "start_time", "speed_fraction"),
     "controller": (
@@ -692,10 +699,13 @@ def _subject(root: _Section, base_dir: Path, require_files: bool) -> Subject:
             sec.fail("up", f"{exc}, or a 3-vector")
     else:
         up = _nonzero(sec, "up", sec.vector("up", 3, default=(0.0, 0.0, 1.0)), "the vertical")
+    if sec.has("body_deg") and measured:
+        sec.fail("body_deg", "only with subject.height (a recording's body comes from its joints)")
     if not measured:
         height = sec.number("height", unit="m", ge=0.5, le=2.5)
+        body = _body_deg(sec) if sec.has("body_deg") else None
         if "joint_angles_deg" not in kinds:
-            return HeightSubject(height, mass, shoulder)
+            return HeightSubject(height, mass, shoulder, body)
         ja = sec.require("joint_angles_deg")
         ja.allow(KEYS["subject.joint_angles_deg"])
         q = {}
@@ -710,13 +720,48 @@ def _subject(root: _Section, base_dir: Path, require_files: bool) -> Subject:
                         f"[{lo:g}, {hi:g}] deg ({JOINT_DESCRIPTIONS[i]})",
                     )
             q[side] = angles
-        return JointAnglesSubject(height, q["left"], q["right"], mass, shoulder)  # type: ignore[arg-type]
+        return JointAnglesSubject(height, q["left"], q["right"], mass, shoulder, body)  # type: ignore[arg-type]
     if "markers" in kinds:
         mk = sec.require("markers")
         mk.allow(KEYS["subject.markers"])
         markers = {name: mk.vector(name, 3, "m") for name in JOINT_CENTRES}
         return MarkersSubject(MappingProxyType(markers), up, mass, shoulder)  # type: ignore[arg-type]
     return _recording(sec, base_dir, require_files, up, mass, shoulder)
+
+
+def _body_deg(sec: _Section) -> Mapping[str, float]:
+    """``subject.body_deg``: whole-body joint -> angle [deg], inside its joint limits."""
+    body = sec.require("body_deg")
+    body.allow(KEYS["subject.body_deg"])
+    out = {}
+    for name in body.data:
+        lo, hi = np.degrees(BODY_LIMITS[BODY_JOINTS.index(name)])
+        out[name] = body.number(name, unit="deg", ge=round(float(lo), 9), le=round(float(hi), 9))
+    return MappingProxyType(out)
+
+
+def _check_trunk(root: _Section, subject: Subject, opt: OptimizationSpec) -> None:
+    """``optimization.trunk`` needs a whole-body subject and the radius reading; a body
+    (``subject.body_deg``) needs ``optimization.trunk``. Recordings are checked in
+    :func:`ergotasks.scenario.resolve_subject` (the file's columns)."""
+    has_body = getattr(subject, "body_deg", None) is not None
+    if not opt.trunk:
+        if has_body:
+            root.require("subject").fail(
+                "body_deg", "a whole body is only modelled with optimization.trunk: true"
+            )
+        return
+    sec = root.require("optimization")
+    if isinstance(subject, MarkersSubject) or (
+        isinstance(subject, HeightSubject | JointAnglesSubject) and not has_body
+    ):
+        sec.fail(
+            "trunk",
+            f"needs a whole-body subject: subject.body_deg (with subject.height) or a "
+            f"full-body subject.recording; this {subject.kind} subject has the arms only",
+        )
+    if opt.reading != "radius":
+        sec.fail("reading", f"optimization.trunk needs the radius reading, got {opt.reading!r}")
 
 
 def _recording(
@@ -901,6 +946,8 @@ def _optimization(root: _Section) -> OptimizationSpec:
         reading=sec.choice("reading", READINGS, POSTURE_DEFAULTS["reading"]),
         load_direction=direction,  # type: ignore[arg-type]
         backend=sec.choice("backend", tuple(BACKENDS), DEFAULT_BACKEND),
+        trunk=sec.boolean("trunk", False),
+        trunk_weight=sec.number("trunk_weight", TRUNK_DEFAULTS["trunk_weight"], ge=0.0),
     )
 
 
@@ -1168,13 +1215,16 @@ def loads(
     controller = _controller(root)
     simulation = _simulation(root, controller)
     _check_memory(root, controller, simulation)
+    subject = _subject(root, base, require_files)
+    optimization = _optimization(root)
+    _check_trunk(root, subject, optimization)
     return Scenario(
         name=_name(root, default_name),
         description=root.text("description", ""),
-        subject=_subject(root, base, require_files),
+        subject=subject,
         object=_object(root),
         robot=_robot(root),
-        optimization=_optimization(root),
+        optimization=optimization,
         reference=_reference(root),
         controller=controller,
         simulation=simulation,

@@ -31,6 +31,7 @@ import numpy as np
 
 from ergotasks.control.mpic import COCARRY_GAINS
 from ergotasks.exceptions import InputError
+from ergotasks.human.trunk import SHOULDER_HEIGHT_FRACTION as _SHOULDER_HEIGHT_FRACTION
 from ergotasks.rotations import matrix_to_quat, rpy_to_matrix
 
 Vec3 = tuple[float, float, float]
@@ -58,8 +59,9 @@ DISTURBANCE_TYPES = ("push", "load_share", "qp_timeout")
 PUSH_TARGETS = ("left", "right", "object")
 
 #: Shoulder (acromion) height as a fraction of body height, Drillis and Contini (1966) in
-#: D. A. Winter, *Biomechanics and Motor Control of Human Movement*, 4th ed., Fig. 4.1.
-SHOULDER_HEIGHT_FRACTION = 0.818
+#: D. A. Winter, *Biomechanics and Motor Control of Human Movement*, 4th ed., Fig. 4.1
+#: (:mod:`ergotasks.human.trunk`, with the other heights of that figure).
+SHOULDER_HEIGHT_FRACTION = _SHOULDER_HEIGHT_FRACTION
 #: Upper arm + forearm as a fraction of body height (same source: 0.186 + 0.146), used to
 #: estimate the height of a subject known only from markers.
 ARM_LENGTH_FRACTION = 0.186 + 0.146
@@ -189,12 +191,19 @@ class HeightSubject:
         height: Body height [m] (segment lengths: :meth:`HumanModel.from_height`).
         mass: Body mass [kg].
         shoulder_height: Height of the shoulder midpoint above the floor [m]; ``None``:
-            :data:`SHOULDER_HEIGHT_FRACTION` times the height.
+            :data:`SHOULDER_HEIGHT_FRACTION` times the height (with ``body_deg``: from the
+            body, its lower ankle :data:`ergotasks.human.trunk.ANKLE_HEIGHT_FRACTION` H above
+            the floor).
+        body_deg: A whole body (:meth:`ergotasks.human.trunk.BodyGeometry.from_height`) in
+            this posture: joint name (:data:`ergotasks.human.trunk.JOINT_NAMES`) -> angle
+            [deg], the others 0 (standing upright); ``None``: arms only. Only with
+            ``optimization.trunk``.
     """
 
     height: float
     mass: float = 70.0
     shoulder_height: float | None = None
+    body_deg: Mapping[str, float] | None = None
     kind: ClassVar[str] = "height"
 
     @property
@@ -213,7 +222,7 @@ class JointAnglesSubject:
     """A subject of given height in a given posture.
 
     Attributes:
-        height, mass, shoulder_height: As :class:`HeightSubject`.
+        height, mass, shoulder_height, body_deg: As :class:`HeightSubject`.
         q_left_deg, q_right_deg: q1..q4 of each arm [deg] (:mod:`ergotasks.human.arm`
             conventions), inside :data:`ergotasks.human.arm.JOINT_LIMITS`.
     """
@@ -223,6 +232,7 @@ class JointAnglesSubject:
     q_right_deg: tuple[float, float, float, float]
     mass: float = 70.0
     shoulder_height: float | None = None
+    body_deg: Mapping[str, float] | None = None
     kind: ClassVar[str] = "joint_angles"
 
 
@@ -392,6 +402,10 @@ class OptimizationSpec:
         reading: Manipulability reading (``axis``, ``radius``).
         load_direction: Unit load direction in the torso (= scene) frame.
         backend: Posture back end (``placo``, ``mink``, ``reference``).
+        trunk: Optimise the trunk with the arms (:mod:`ergotasks.posture.trunk`); needs a
+            whole-body subject (``subject.body_deg`` or a full-body recording).
+        trunk_weight: w_T of the trunk score (``None``:
+            :data:`ergotasks.posture.trunk.TRUNK_DEFAULTS`).
     """
 
     alpha: float
@@ -403,6 +417,8 @@ class OptimizationSpec:
     reading: str
     load_direction: Vec3
     backend: str
+    trunk: bool = False
+    trunk_weight: float | None = None
 
     def problem_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`ergotasks.posture.problem.PostureProblem` (all but
@@ -650,6 +666,8 @@ class Scenario:
             subject["shoulder_height"] = s.shoulder_height
         if isinstance(s, HeightSubject | JointAnglesSubject):
             subject["height"] = s.height
+            if s.body_deg is not None:
+                subject["body_deg"] = dict(s.body_deg)
         if isinstance(s, JointAnglesSubject):
             subject["joint_angles_deg"] = {"left": list(s.q_left_deg), "right": list(s.q_right_deg)}
         if isinstance(s, MarkersSubject):
@@ -720,6 +738,8 @@ class Scenario:
                 "reading": opt.reading,
                 "load_direction": list(opt.load_direction),
                 "backend": opt.backend,
+                "trunk": opt.trunk,
+                "trunk_weight": opt.trunk_weight,
             },
             "reference": {
                 "type": self.reference.type,

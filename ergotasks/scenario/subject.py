@@ -14,6 +14,23 @@ z up); the torso frame is W lifted to the shoulders::
 * ``recording``: the same on one frame of a CSV or C3D recording, with the segment lengths
   measured over the whole recording (medians).
 
+With ``optimization.trunk`` the subject also has a whole body (:attr:`ResolvedSubject.body`,
+a :class:`~ergotasks.posture.trunk.TrunkBody` in the scene frame):
+
+* ``height`` with ``body_deg``: :meth:`ergotasks.human.trunk.BodyGeometry.from_height` in
+  that posture. The torso frame is level at the shoulders' midpoint, its y axis along the
+  horizontal part of the shoulder line (as IK builds it from markers,
+  :func:`ergotasks.human.torso.torso_frame_from_shoulders`); the arm model's shoulders are the
+  body's, in that frame, and its lengths the height's. The arm angles are relative to it, as
+  for measured subjects.
+* ``recording`` of a full-body file: :func:`ergotasks.human.trunk.fit_recording` on the whole
+  recording (z up; a recording with another ``up`` is turned first) at the subject's frame,
+  the IK torso frame of that frame fixed on its thorax.
+
+Either way the scene frame is the torso frame lowered to the floor (as above), and, unless
+``subject.shoulder_height`` is given, the shoulder height is the body's: its lower ankle
+:data:`ergotasks.human.trunk.ANKLE_HEIGHT_FRACTION` H above the floor.
+
 For measured subjects the frame the markers were captured in is kept as
 :attr:`ResolvedSubject.capture_torso` (the torso frame in capture coordinates), and the
 shoulder height, unknown from markers, is estimated from the arm length
@@ -26,6 +43,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -69,6 +87,9 @@ class ResolvedSubject:
         active_limits: Joint limits the IK had to respect, e.g. ``'l_q4'`` ('' if none).
         source: Where the subject came from, for reports.
         notes: What the recording reader chose and why (units, axes), for reports.
+        body: The whole body in the scene frame (:class:`~ergotasks.posture.trunk.TrunkBody`,
+            its arm frame at the initial trunk is :attr:`torso`), with
+            ``optimization.trunk``; None otherwise.
     """
 
     kind: str
@@ -83,6 +104,7 @@ class ResolvedSubject:
     active_limits: str = ""
     source: str = ""
     notes: tuple[str, ...] = ()
+    body: Any = None
 
     @property
     def q(self) -> np.ndarray:
@@ -211,6 +233,8 @@ def resolve_subject(scenario: Scenario, max_residual: float = MAX_IK_RESIDUAL) -
         for side, q in (("left", q_l), ("right", q_r)):
             if np.any(q < JOINT_LIMITS[:, 0] - 1e-9) or np.any(q > JOINT_LIMITS[:, 1] + 1e-9):
                 raise _fail(scenario, f"joint_angles_deg.{side}", "outside the joint limits")
+        if s.body_deg is not None:
+            return _height_body(s, model, q_l, q_r)
         sh = SHOULDER_HEIGHT_FRACTION * s.height if s.shoulder_height is None else s.shoulder_height
         return ResolvedSubject(
             kind=s.kind,
@@ -263,4 +287,108 @@ def resolve_subject(scenario: Scenario, max_residual: float = MAX_IK_RESIDUAL) -
     resolved = _measured(
         scenario, "recording", rec.frame(s.frame), model, up, s.shoulder_height, max_residual
     )
-    return replace(resolved, notes=tuple(notes))
+    resolved = replace(resolved, notes=tuple(notes))
+    return _recording_body(scenario, rec, resolved) if scenario.optimization.trunk else resolved
+
+
+# --------------------------------------------------------------------------- whole body
+
+
+def _compose(a: TorsoFrame, b: TorsoFrame) -> TorsoFrame:
+    """The map ``p -> a.to_world(b.to_world(p))``."""
+    return TorsoFrame(a.to_world(np.asarray(b.origin)), a.rotation @ b.rotation)
+
+
+def _inverse(a: TorsoFrame) -> TorsoFrame:
+    return TorsoFrame(-a.rotation.T @ np.asarray(a.origin), a.rotation.T.copy())
+
+
+def _with_body(
+    resolved: ResolvedSubject, body: Any, arm_frame: TorsoFrame, shoulder_height: float | None
+) -> ResolvedSubject:
+    """``resolved`` with ``body`` (in the world where ``arm_frame`` is the torso frame) moved
+    into the scene frame; the shoulder height from the feet unless given."""
+    from ergotasks.human.trunk import ANKLE_HEIGHT_FRACTION
+
+    sh = shoulder_height
+    if sh is None:
+        pts = body.points_world(body.theta_init)
+        ankle = min(pts["left_ankle"][2], pts["right_ankle"][2])
+        sh = float(arm_frame.origin[2] - ankle + ANKLE_HEIGHT_FRACTION * resolved.height)
+    torso = _scene_torso(sh)
+    scene_body = body.moved(_compose(torso, _inverse(arm_frame)))
+    return replace(resolved, torso=torso, shoulder_height=sh, body=scene_body)
+
+
+def _height_body(
+    s: HeightSubject | JointAnglesSubject, model: HumanModel, q_l: np.ndarray, q_r: np.ndarray
+) -> ResolvedSubject:
+    """A height subject with ``body_deg`` (module docstring)."""
+    from ergotasks.human.model import ArmGeometry
+    from ergotasks.human.torso import torso_frame_from_shoulders
+    from ergotasks.human.trunk import JOINT_NAMES, NQ, BodyGeometry, forward_kinematics
+    from ergotasks.posture.trunk import TrunkBody
+
+    geometry = BodyGeometry.from_height(s.height, s.mass)
+    q_body = np.zeros(NQ)
+    for name, deg in (s.body_deg or {}).items():
+        q_body[JOINT_NAMES.index(name)] = np.radians(deg)
+    pts = forward_kinematics(geometry, q_body)  # base frame (pelvis, z up)
+    arm_frame, _ = torso_frame_from_shoulders(pts["left_shoulder"], pts["right_shoulder"])
+    arms = HumanModel(
+        ArmGeometry(
+            "left", arm_frame.to_torso(pts["left_shoulder"]), model.left.upper_arm,
+            model.left.forearm,
+        ),
+        ArmGeometry(
+            "right", arm_frame.to_torso(pts["right_shoulder"]), model.right.upper_arm,
+            model.right.forearm,
+        ),
+        model.body_mass,
+        source=f"{model.source}, whole body",
+    )  # fmt: skip
+    base = TorsoFrame(np.zeros(3), np.eye(3))
+    body = TrunkBody.with_arm_frame(geometry, q_body, base, arm_frame)
+    resolved = ResolvedSubject(
+        kind=s.kind, model=arms, q_left=q_l, q_right=q_r, torso=arm_frame, shoulder_height=0.0,
+        height=float(s.height), source=arms.source,
+    )  # fmt: skip
+    return _with_body(resolved, body, arm_frame, s.shoulder_height)
+
+
+def _recording_body(
+    scenario: Scenario, rec: Recording, resolved: ResolvedSubject
+) -> ResolvedSubject:
+    """A full-body recording subject with ``optimization.trunk`` (module docstring)."""
+    from ergotasks.human.torso import WORLD_UP
+    from ergotasks.human.trunk import fit_recording
+    from ergotasks.human.wholebody import has_wholebody
+    from ergotasks.posegen import rotation_between
+    from ergotasks.posture.trunk import TrunkBody
+
+    s = scenario.subject
+    assert isinstance(s, RecordingSubject)
+    try:
+        whole = has_wholebody(rec)
+    except InputError as exc:  # some of the whole-body joints only
+        raise _fail(scenario, "recording", str(exc)) from None
+    if not whole:
+        raise _fail(
+            scenario,
+            "recording",
+            f"{s.file}: optimization.trunk needs a full-body recording (pelvis, spine, neck, "
+            "head_top, hip, knee and ankle joint centres); this one has the arm joints only",
+        )
+    up = np.asarray(s.up, dtype=float)
+    up = up / np.linalg.norm(up)
+    turn = np.eye(3) if np.allclose(up, WORLD_UP) else rotation_between(up, WORLD_UP).rotation
+    body_rec = rec if np.allclose(turn, np.eye(3)) else rec.transformed(turn, np.zeros(3))
+    try:
+        fit = fit_recording(body_rec, s.mass)
+    except (RecordingError, InputError) as exc:
+        raise _fail(scenario, "recording", str(exc)) from None
+    cap = resolved.capture_torso
+    assert cap is not None
+    arm_frame = TorsoFrame(turn @ np.asarray(cap.origin), turn @ np.asarray(cap.rotation))
+    body = TrunkBody.from_fit(fit, arm_frame, s.frame % rec.n_frames)
+    return _with_body(resolved, body, arm_frame, s.shoulder_height)
