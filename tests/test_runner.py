@@ -482,3 +482,90 @@ def test_optimize_out_that_is_a_file_exits_2(tmp_path: Path, capsys) -> None:
     out = tmp_path / "o"
     assert main(["optimize", str(rec), "--frame", "0", "--out", str(out)]) == 0
     assert {n for n in os.listdir(out) if not n.startswith(".")} == {"posture.json", "posture.png"}
+
+
+# ------------------------------------------------------------------------------ whole body
+TRUNK_SCENARIO = REPO / "scenarios" / "hrc_box_flexed_trunk.yaml"
+
+
+@pytest.fixture(scope="module")
+def trunk_run(tmp_path_factory) -> tuple[Path, dict]:
+    """The shipped whole-body scenario, a short simulation, no muscles (needs no ../shared)."""
+    out = tmp_path_factory.mktemp("trunk")
+    code = main(["run", str(TRUNK_SCENARIO), "--out", str(out), "--no-muscles", "--duration", "1.5"])
+    assert code == 0
+    return out, json.loads((out / "report.json").read_text())
+
+
+def test_trunk_run_reports_the_whole_body(trunk_run) -> None:
+    from ergotasks.human.arm import JOINT_LIMITS
+    from ergotasks.posture.trunk import TRUNK_LOWER, TRUNK_UPPER
+
+    out, report = trunk_run
+    trunk, posture = report["trunk"], report["posture"]
+    assert report["status"] == "ok" and report["simulation"]["status"] == "ok"
+    assert posture["trunk"] is True and posture["status"] in ("converged", "max_iterations")
+    for key in ("reba_score_init", "reba_score_opt", "reba_init", "reba_opt"):
+        assert trunk[key] == posture[key]
+    assert trunk["reba_init"]["reba_score"] == trunk["reba_score_init"]
+    for part in ("trunk_flexion_deg", "reba_trunk", "reba_neck", "reba_legs", "reba_table_a"):
+        assert part in trunk["reba_opt"]
+    assert trunk["trunk_deg"]["initial"] == pytest.approx(
+        {"flexion": 50.0, "lateral_bending": 8.0, "axial_rotation": 0.0}
+    )
+    # the optimum is feasible and no worse than the start
+    theta = np.array(list(posture["q_opt"]["trunk"].values()))
+    assert np.all(theta >= TRUNK_LOWER - 1e-9) and np.all(theta <= TRUNK_UPPER + 1e-9)
+    for side in ("left", "right"):
+        q = np.array(posture["q_opt"][side])
+        assert np.all(q >= JOINT_LIMITS[:, 0] - 1e-9) and np.all(q <= JOINT_LIMITS[:, 1] + 1e-9)
+    band = abs(posture["after"]["wrist_distance_m"] - posture["before"]["wrist_distance_m"])
+    assert band <= posture["parameters"]["eps"] + 1e-6
+    assert posture["cost_opt"] <= posture["cost_init"]
+    assert "body" in posture["points_opt"]
+    assert (out / "posture.png").stat().st_size > 10_000 and (out / "scene.html").is_file()
+
+
+def test_trunk_run_robot_targets_follow_the_new_shoulders(trunk_run) -> None:
+    from ergotasks.scenario import load, resolve
+
+    _, report = trunk_run
+    posture = report["posture"]
+    obj = np.array(report["robot_targets"]["object_pose"])
+    grasps = report["scene"]["human_grasps_m"]
+    carried = np.array([obj[:3, :3] @ grasps[s] + obj[:3, 3] for s in ("left", "right")])
+    wrists = np.array([posture["wrist_opt"][s] for s in ("left", "right")])
+    # the wrists at q_opt with the torso left where it was (not what the targets follow)
+    subject = resolve(load(TRUNK_SCENARIO)).subject
+    q = {s: np.array(posture["q_opt"][s]) for s in ("left", "right")}
+    fk = subject.model.fk(q["left"], q["right"])
+    fixed = subject.torso.to_world(np.stack([fk[s].wrist for s in ("left", "right")]))
+    assert np.linalg.norm(fixed - wrists, axis=1).min() > 0.1  # the shoulders moved
+    tol = max(report["scene"]["grasp_offsets_m"]) + posture["parameters"]["eps"] + 1e-6
+    assert np.linalg.norm(carried - wrists, axis=1).max() <= tol
+
+
+def test_trunk_on_an_arms_only_subject_exits_2_naming_the_key(tmp_path: Path, capsys) -> None:
+    code = main(
+        ["run", str(REPO / "scenarios" / "default.yaml"), "--out", str(tmp_path / "o"),
+         "--set", "optimization.trunk=true"]
+    )  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "optimization.trunk: needs a whole-body subject" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_trunk_on_an_arms_only_recording_exits_2_naming_the_file(tmp_path: Path, capsys) -> None:
+    from ergotasks.io.recording import write_csv
+    from ergotasks.io.synthetic import synthetic_cocarry
+
+    csv = write_csv(synthetic_cocarry(height=1.74)[0], tmp_path / "arms.csv")
+    code = main(
+        ["run", str(REPO / "scenarios" / "recording_frame.yaml"), "--out", str(tmp_path / "o"),
+         "--recording", str(csv), "--set", "optimization.trunk=true", "--no-sim"]
+    )  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress lines
+    assert err.startswith("ergotasks run: error: ") and "subject.recording: " in err
+    assert str(csv) in err and "full-body recording" in err

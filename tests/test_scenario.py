@@ -1114,3 +1114,142 @@ def test_quaternion_is_normalised_on_reading() -> None:
         )
     )
     assert s.object.pose.quaternion_wxyz == (1.0, 0.0, 0.0, 0.0)
+
+
+# ------------------------------------------------------------------------------ whole body
+BODY = {"trunk_flexion": 40.0, "trunk_lateral_bending": -9.0, "left_knee_flexion": 25.0}
+
+
+def _body_scenario(**updates) -> str:
+    return scenario_text({"subject.body_deg": dict(BODY), "optimization.trunk": True, **updates})
+
+
+def test_body_subject_loads_and_round_trips() -> None:
+    s = loads(_body_scenario())
+    assert s.optimization.trunk is True and s.optimization.trunk_weight == 10.0
+    assert dict(s.subject.body_deg) == BODY
+    assert loads(yaml.safe_dump(s.to_dict())) == s
+    assert loads(scenario_text()).optimization.trunk is False
+
+
+TRUNK_ERRORS = [
+    ("arms_only_height", {"subject.body_deg": DELETE}, "optimization.trunk: needs a whole-body"),
+    ("axis_reading", {"optimization.reading": "axis"}, "optimization.reading: optimization.trunk"),
+    ("without_trunk", {"optimization.trunk": DELETE}, "subject.body_deg: a whole body is only"),
+    (
+        "unknown_joint",
+        {"subject.body_deg": {"trunk_flex": 10}},
+        "subject.body_deg.trunk_flex: unknown key 'trunk_flex' (did you mean 'trunk_flexion'?)",
+    ),
+    (
+        "outside_limits",
+        {"subject.body_deg": {"trunk_flexion": 85}},
+        "subject.body_deg.trunk_flexion: must be",
+    ),
+    ("not_bool", {"optimization.trunk": "yes"}, "optimization.trunk: must be true or false"),
+    ("negative_weight", {"optimization.trunk_weight": -1}, "optimization.trunk_weight: must be"),
+]
+
+
+@pytest.mark.parametrize(
+    ("updates", "fragment"), [c[1:] for c in TRUNK_ERRORS], ids=[c[0] for c in TRUNK_ERRORS]
+)
+def test_bad_trunk_combinations_name_the_key(updates: dict, fragment: str) -> None:
+    with pytest.raises(ScenarioError) as err:
+        loads(_body_scenario(**updates), "bad.yaml")
+    msg = str(err.value)
+    assert fragment in msg and "\n" not in msg and msg.startswith("bad.yaml"), msg
+
+
+def test_trunk_on_a_markers_subject_is_refused() -> None:
+    markers = {
+        "left_shoulder": [0, 0.2, 1.4], "left_elbow": [0.05, 0.25, 1.12],
+        "left_wrist": [0.3, 0.25, 1.05], "right_shoulder": [0, -0.2, 1.4],
+        "right_elbow": [0.05, -0.25, 1.12], "right_wrist": [0.3, -0.25, 1.05],
+    }  # fmt: skip
+    text = scenario_text({"subject": {"markers": markers}, "optimization.trunk": True})
+    with pytest.raises(ScenarioError, match=r"optimization\.trunk: needs a whole-body subject"):
+        loads(text, "bad.yaml")
+    with pytest.raises(ScenarioError, match=r"subject\.body_deg: only with subject\.height"):
+        loads(text.replace("subject:\n", f"subject:\n  body_deg: {BODY}\n"), "bad.yaml")
+
+
+@pytest.fixture(scope="module")
+def body_subject():
+    return resolve_subject(loads(_body_scenario(), "body.yaml"))
+
+
+def test_body_subject_stands_on_the_floor_below_its_shoulders(body_subject) -> None:
+    from ergotasks.human.trunk import ANKLE_HEIGHT_FRACTION
+
+    s, body = body_subject, body_subject.body
+    pts = body.points_world(body.theta_init)
+    assert min(pts["left_ankle"][2], pts["right_ankle"][2]) == pytest.approx(
+        ANKLE_HEIGHT_FRACTION * 1.74, abs=1e-12
+    )
+    mid = 0.5 * (pts["left_shoulder"] + pts["right_shoulder"])
+    np.testing.assert_allclose(mid, [0.0, 0.0, s.shoulder_height], atol=1e-12)
+    assert s.shoulder_height < 0.818 * 1.74 - 0.05  # bent over: lower than standing
+    # the model's shoulders are the body's, in the level torso frame at the initial trunk
+    np.testing.assert_allclose(
+        s.shoulders(), [pts["left_shoulder"], pts["right_shoulder"]], atol=1e-12
+    )
+    frame = body.arm_frame(body.theta_init)
+    np.testing.assert_allclose(frame.origin, s.torso.origin, atol=1e-12)
+    np.testing.assert_allclose(frame.rotation, np.eye(3), atol=1e-12)
+    # the arm lengths are the height's, the posture the default one
+    assert s.model.left.upper_arm == pytest.approx(0.186 * 1.74)
+    np.testing.assert_allclose(np.degrees(s.q_left), DEFAULT_POSTURE_DEG)
+
+
+def test_body_subject_has_the_given_angles(body_subject) -> None:
+    from ergotasks.human.trunk import JOINT_NAMES
+
+    q = body_subject.body.q_body
+    for name in JOINT_NAMES:
+        assert math.degrees(q[JOINT_NAMES.index(name)]) == pytest.approx(BODY.get(name, 0.0))
+
+
+def _body_recording(subject, rotation: np.ndarray, offset: np.ndarray, frames: int = 3):
+    """The whole body and arms of ``subject`` as a recording of ``frames`` equal frames, every
+    point mapped by ``p -> rotation p + offset``."""
+    from ergotasks.io.recording import Recording
+
+    body = subject.body
+    pts = dict(body.points_world(body.theta_init))
+    arm = subject.points()
+    for side in ("left", "right"):
+        pts[f"{side}_elbow"], pts[f"{side}_wrist"] = arm[side].elbow, arm[side].wrist
+    mapped = {k: np.tile(rotation @ v + offset, (frames, 1)) for k, v in pts.items()}
+    arms = ("shoulder", "elbow", "wrist")
+    markers = {f"{s}_{j}": mapped.pop(f"{s}_{j}") for s in ("left", "right") for j in arms}
+    return Recording(np.arange(frames) / 100.0, markers, "body", mapped)
+
+
+@pytest.mark.parametrize("up", ["z", "y"])
+def test_full_body_recording_subject_is_the_body_it_was_recorded_from(
+    body_subject, tmp_path: Path, up: str
+) -> None:
+    rot = Rotation.from_euler("z", 70, degrees=True).as_matrix()
+    if up == "y":  # y up: z of the scene becomes y of the capture
+        rot = Rotation.from_euler("x", -90, degrees=True).as_matrix() @ rot
+    csv = write_csv(_body_recording(body_subject, rot, np.array([2.0, -1.0, 0.3])), tmp_path / "b.csv")
+    text = _csv_scenario(csv, frame=1).replace("subject:\n", f"subject:\n  up: {up}\n")
+    s = resolve_subject(loads(text.replace("optimization", "x") + "optimization: {trunk: true}\n"))
+    assert s.ik_residual < 1e-6
+    np.testing.assert_allclose(s.q, body_subject.q, atol=1e-6)
+    np.testing.assert_allclose(s.body.theta_init, body_subject.body.theta_init, atol=1e-9)
+    a = s.body.points_world(s.body.theta_init)
+    b = body_subject.body.points_world(body_subject.body.theta_init)
+    for name in a:
+        np.testing.assert_allclose(a[name], b[name], atol=1e-6, err_msg=name)
+    assert s.shoulder_height == pytest.approx(body_subject.shoulder_height, abs=1e-6)
+
+
+def test_trunk_on_an_arms_only_recording_names_the_file(synthetic_csv: Path) -> None:
+    text = _csv_scenario(synthetic_csv, frame=3) + "optimization: {trunk: true}\n"
+    with pytest.raises(ScenarioError) as err:
+        resolve(loads(text, "bad.yaml"))
+    msg = str(err.value)
+    assert msg.startswith("bad.yaml: subject.recording: ") and str(synthetic_csv) in msg
+    assert "optimization.trunk needs a full-body recording" in msg and "\n" not in msg
