@@ -994,6 +994,10 @@ def test_run_scene_is_self_contained(run_scene: Path) -> None:
         )
     manifest = json.loads(text.split('id="ergotasks-scene">')[1].split("</script>")[0])
     assert set(manifest["items"]["bodies"]) == {"human"}
+    # an arms-only run: the standing body placed from the height, as before the whole body
+    segments = manifest["items"]["bodies"]["human"]["segments"]
+    assert segments == list(geometry.body_segment_names(legs=True))
+    assert "pelvis" not in manifest["items"]["skeletons"]["initial"]["segments"]
     assert {"visual_torso_base_0"} <= {
         p.rsplit("/", 1)[1] for p in manifest["items"]["robots"]["curi"]["nodes"]
     }
@@ -1037,3 +1041,169 @@ def test_run_scene_without_simulation_shows_the_optimised_state(tmp_path: Path) 
     np.testing.assert_allclose(scene.world_transform("objects/object"), target, atol=1e-12)
     assert scene.legend[0][0] == "human (optimised posture)"
     assert scene.manifest()["animated"] is False
+
+
+# ----------------------------------------------------------------------------------------
+# A whole-body model: trunk, head and legs drawn at its joint centres
+# ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def whole_body() -> dict:
+    """A bent-over body of 1.75 m (trunk flexed 40 deg, knees 30 deg) and its arm model."""
+    from ergotasks.human import trunk as tr
+    from ergotasks.human.torso import torso_frame_from_shoulders
+    from ergotasks.posture.trunk import TrunkBody
+
+    geometry_ = tr.BodyGeometry.from_height(1.75)
+    q = np.zeros(tr.NQ)
+    for name, deg in (("trunk_flexion", 40.0), ("left_knee_flexion", 30.0)):
+        q[tr.JOINT_NAMES.index(name)] = np.radians(deg)
+    base = TorsoFrame(np.array([0.1, 0.0, 0.93]), _rz(0.2))
+    pts = {k: base.to_world(v) for k, v in tr.forward_kinematics(geometry_, q).items()}
+    frame, _ = torso_frame_from_shoulders(pts["left_shoulder"], pts["right_shoulder"])
+    body = TrunkBody.with_arm_frame(geometry_, q, base, frame)
+    model = HumanModel.from_height(1.75)
+    return {"body": body, "points": pts, "frame": frame, "model": model}
+
+
+def test_whole_body_capsules_are_at_the_body_s_joint_centres(whole_body: dict) -> None:
+    p, frame = whole_body["points"], whole_body["frame"]
+    q = np.array([0.2, 0.5, 0.0, -0.2])
+    arms = skeleton_points(whole_body["model"], q, q, frame)
+    caps = geometry.whole_body_capsules(arms, p, 1.75)
+    assert tuple(caps) == geometry.whole_body_segments()
+    np.testing.assert_allclose(caps["abdomen"].start, p["pelvis"])
+    np.testing.assert_allclose(caps["trunk"].start, p["spine"])
+    mid = 0.5 * (arms["left"].shoulder + arms["right"].shoulder)
+    np.testing.assert_allclose(caps["trunk"].end, mid)
+    for side in ("left", "right"):
+        np.testing.assert_allclose(caps[f"{side}_thigh"].start, p[f"{side}_hip"])
+        np.testing.assert_allclose(caps[f"{side}_thigh"].end, p[f"{side}_knee"])
+        np.testing.assert_allclose(caps[f"{side}_shank"].end, p[f"{side}_ankle"])
+        np.testing.assert_array_equal(caps[f"{side}_forearm"].end, arms[side].wrist)
+        foot = caps[f"{side}_foot"]
+        assert foot.end[2] == pytest.approx(foot.start[2], abs=1e-12)  # flat
+    # The head leans forward with the flexed trunk (its axis is the body's head axis).
+    n = p["head_top"] - p["neck"]
+    lean = caps["head"].start - caps["neck"].start
+    np.testing.assert_allclose(np.cross(lean, n), 0.0, atol=1e-12)
+    assert n[0] * np.cos(0.2) + n[1] * np.sin(0.2) > 0.1  # forward along the pelvis heading
+    # bent knee: not the straight standing leg of body_capsules
+    standing = geometry.body_capsules(arms, frame, 1.75, 0.0)
+    assert np.linalg.norm(standing["left_shank"].end - caps["left_shank"].end) > 0.05
+
+
+def test_body_with_whole_body_points_moves_its_arms_only(whole_body: dict) -> None:
+    scene = Scene()
+    q0 = np.zeros((2, 4))
+    body = scene.add_body(
+        "human", whole_body["model"], whole_body["frame"], 1.75, q0,
+        body_points=whole_body["points"],
+    )  # fmt: skip
+    assert body.segments == geometry.whole_body_segments()
+    assert scene.manifest()["items"]["bodies"]["human"]["segments"] == list(body.segments)
+    before = {seg: scene.world_transform(f"bodies/human/{seg}") for seg in body.segments}
+    body.set_q(np.array([0.3, 0.6, 0.1, -0.4]), np.array([0.2, 0.7, 0.0, -0.5]))
+    caps = body.capsules(body.q)
+    for seg in body.segments:
+        moved = not np.allclose(scene.world_transform(f"bodies/human/{seg}"), before[seg])
+        assert moved == seg.endswith(ARM_PARTS), seg
+        for end, want in (("start", caps[seg].start), ("end", caps[seg].end)):
+            got = scene.world_transform(f"bodies/human/{seg}/{end}")[:3, 3]
+            np.testing.assert_allclose(got, want, atol=1e-9)
+    info = scene.animate([0.0, 1.0], bodies={"human": np.stack([q0, q0 + 0.1])})
+    assert not [p for p in info.paths if not p.split("/")[2].endswith(ARM_PARTS)]
+
+
+def test_skeleton_with_whole_body_points_draws_spine_head_and_legs(whole_body: dict) -> None:
+    scene = Scene()
+    p, frame, model = whole_body["points"], whole_body["frame"], whole_body["model"]
+    q = np.array([0.2, 0.5, 0.0, -0.2])
+    sk = skeleton_points(model, q, q, frame)
+    points = {s: a._asdict() for s, a in sk.items()}
+    handle = scene.add_skeleton("initial", points, trunk_length=0.5, body_points=p)
+    assert "trunk" not in handle.segments  # the body's spine replaces the vertical line
+    assert set(geometry.SKELETON_BODY_LINES) <= set(handle.segments)
+    for seg, (a, b) in geometry.SKELETON_BODY_LINES.items():
+        want = segment_pose(p[a], p[b]).pose
+        np.testing.assert_allclose(scene.world_transform(f"skeletons/initial/{seg}"), want)
+    pts = scene.content_points()
+    assert any(np.allclose(x, p["left_ankle"]) for x in pts)  # framed by the camera too
+    plain = scene.add_skeleton("arms", points)
+    assert "pelvis" not in plain.segments and "trunk" in plain.segments
+
+
+@pytest.mark.parametrize(
+    ("points", "fragment"),
+    [
+        ("spine", "must be a mapping"),
+        ({"pelvis": [0, 0, 1]}, "missing 'spine'"),
+        (lambda p: {**p, "neck": [0.0, np.nan, 1.0]}, "body point neck must be finite"),
+    ],
+)
+def test_bad_whole_body_points_are_named(whole_body: dict, points, fragment: str) -> None:
+    pts = points(whole_body["points"]) if callable(points) else points
+    scene = Scene()
+    with pytest.raises(InputError, match=re.escape(fragment)):
+        scene.add_body("human", whole_body["model"], whole_body["frame"], 1.75,
+                       np.zeros((2, 4)), body_points=pts)  # fmt: skip
+    with pytest.raises(InputError, match=re.escape(fragment)):
+        skel = skeleton_points(whole_body["model"], np.zeros(4), np.zeros(4))
+        scene.add_skeleton("k", {s: a._asdict() for s, a in skel.items()}, body_points=pts)
+    assert scene.items("bodies") == {} and scene.items("skeletons") == {}
+
+
+@pytest.fixture(scope="module")
+def trunk_run(tmp_path_factory: pytest.TempPathFactory):
+    """The whole-body scenario, optimised, without simulation, muscles, plots or scene."""
+    from ergotasks.runner import RunOptions, ScenarioRun
+    from ergotasks.scenario import load
+
+    scenario = load(REPO / "scenarios" / "hrc_box_flexed_trunk.yaml")
+    options = RunOptions(simulate=False, muscles=False, plots=False, scene_html=False)
+    run = ScenarioRun(scenario, tmp_path_factory.mktemp("trunk"), options, lambda m: None)
+    run.run()
+    return run
+
+
+def test_run_scene_of_a_trunk_run_draws_both_bodies(trunk_run) -> None:
+    from ergotasks.viz.scene_export import build_run_scene
+
+    run = trunk_run
+    scene = build_run_scene(run)
+    q0, q1 = run.posture.q_init, run.posture.q_opt
+    body = run.subject.body
+    b0, b1 = body.points_world(q0[8:11]), body.points_world(q1[8:11])
+    assert np.linalg.norm(b0["head_top"] - b1["head_top"]) > 0.1  # the trunk straightened
+    human = scene.item("bodies", "human")
+    assert human.segments == geometry.whole_body_segments()
+    for name in geometry.BODY_POINTS:
+        np.testing.assert_array_equal(human.body[name], b1[name])
+    for name, q, pts in (("initial", q0, b0), ("optimised", q1, b1)):
+        sk = scene.item("skeletons", name)
+        np.testing.assert_allclose(
+            scene.world_transform(f"skeletons/{name}/thorax"),
+            segment_pose(pts["spine"], pts["neck"]).pose,
+        )
+        # the arms hang from that posture's shoulders (the trunk moves them)
+        frame = run.human_frame(q)
+        want = skeleton_points(run.subject.model, q[:4], q[4:8], frame)
+        np.testing.assert_allclose(sk.points["left"].wrist, want["left"].wrist, atol=1e-12)
+    np.testing.assert_allclose(
+        scene.item("ellipsoids", "optimised_left").matrix[:3, 3],
+        skeleton_points(run.subject.model, q1[:4], q1[4:8], run.human_frame(q1))["left"].wrist,
+        atol=1e-12,
+    )
+    assert scene.legend[1][0] == "initial posture (body and arms)"
+
+
+def test_trunk_run_scene_shows_the_body_in_chromium(trunk_run, tmp_path: Path) -> None:
+    from ergotasks.viz.geometry import HUMAN_COLOR, INITIAL_COLOR
+    from ergotasks.viz.scene_export import write_run_scene
+    from tests.browser import ARTIFACTS, screenshot
+
+    html = write_run_scene(trunk_run, tmp_path / "scene.html")
+    img = screenshot(html, ARTIFACTS / "trunk_run_scene.png", tmp_path / "a")
+    assert _color_mask(img, HUMAN_COLOR).mean() > 0.005  # trunk, head, legs and arms
+    assert _color_mask(img, INITIAL_COLOR, tol=12.0).mean() > 0.0005  # the grey stick body

@@ -76,10 +76,12 @@ _X, _Y, _Z = np.eye(3)
 
 #: Heights above the floor and breadths as fractions of body height H, Drillis and Contini
 #: (1966) in D. A. Winter, *Biomechanics and Motor Control of Human Movement*, 4th ed.,
-#: Fig. 4.1: shoulder (acromion) 0.818 H, hip (greater trochanter) 0.530 H, knee 0.285 H,
-#: ankle 0.039 H, hip breadth 0.191 H (the shoulder breadth, 0.259 H, is
-#: :data:`ergotasks.human.anthropometry.SHOULDER_WIDTH_FRACTION`).
+#: Fig. 4.1: shoulder (acromion) 0.818 H, chin 0.870 H, hip (greater trochanter) 0.530 H,
+#: knee 0.285 H, ankle 0.039 H, hip breadth 0.191 H, foot length 0.152 H (the shoulder
+#: breadth, 0.259 H, is :data:`ergotasks.human.anthropometry.SHOULDER_WIDTH_FRACTION`).
 SHOULDER_HEIGHT_FRACTION = 0.818
+CHIN_HEIGHT_FRACTION = 0.870
+FOOT_LENGTH_FRACTION = 0.152
 HIP_HEIGHT_FRACTION = 0.530
 KNEE_HEIGHT_FRACTION = 0.285
 ANKLE_HEIGHT_FRACTION = 0.039

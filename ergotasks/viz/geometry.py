@@ -16,6 +16,15 @@ import numpy as np
 from ergotasks.exceptions import InputError
 from ergotasks.human.arm import SIDES
 from ergotasks.human.torso import TorsoFrame
+from ergotasks.human.trunk import (
+    ANKLE_HEIGHT_FRACTION,
+    CHIN_HEIGHT_FRACTION,
+    FOOT_LENGTH_FRACTION,
+    HIP_BREADTH_FRACTION,
+    HIP_HEIGHT_FRACTION,
+    KNEE_HEIGHT_FRACTION,
+    SHOULDER_HEIGHT_FRACTION,
+)
 from ergotasks.metrics.manipulability import force_ellipsoid
 from ergotasks.posegen import rotation_between, validate_position
 
@@ -362,16 +371,9 @@ def wrist_force_ellipsoids(
 # The human drawn as a body of capsules
 # ----------------------------------------------------------------------------------------
 
-# Heights above the floor and widths as fractions of body height H: Drillis and Contini
-# (1966), as drawn in D. A. Winter, Biomechanics and Motor Control of Human Movement, 4th ed.,
-# Wiley 2009, Fig. 4.1.
-SHOULDER_HEIGHT_FRACTION = 0.818
-CHIN_HEIGHT_FRACTION = 0.870
-HIP_HEIGHT_FRACTION = 0.530
-KNEE_HEIGHT_FRACTION = 0.285
-ANKLE_HEIGHT_FRACTION = 0.039
-HIP_WIDTH_FRACTION = 0.191
-FOOT_LENGTH_FRACTION = 0.152
+# Heights above the floor and widths as fractions of body height H (Drillis and Contini in
+# Winter, Fig. 4.1): :mod:`ergotasks.human.trunk`.
+HIP_WIDTH_FRACTION = HIP_BREADTH_FRACTION
 
 # Capsule radii as fractions of H: an ergotasks drawing choice (a slim adult at H = 1.75 m:
 # trunk 0.13 m, upper arm 0.045 m, forearm 0.035 m, head 0.10 m).
@@ -461,6 +463,91 @@ def body_capsules(
         out[f"{side}_shank"] = Capsule(knee, ankle, r["shank"])
         out[f"{side}_foot"] = Capsule(ankle, toe, r["foot"])
     return out
+
+
+#: The whole-body points a body or skeleton drawing needs
+#: (:meth:`ergotasks.posture.trunk.TrunkBody.points_world`).
+BODY_POINTS = (
+    "pelvis", "spine", "neck", "head_top", "left_hip", "right_hip", "left_knee", "right_knee",
+    "left_ankle", "right_ankle",
+)  # fmt: skip
+
+
+def check_body_points(points: object, what: str) -> dict[str, np.ndarray]:
+    """``points`` as finite (3,) arrays for every name of :data:`BODY_POINTS`, or
+    :class:`InputError` naming ``what`` and the point."""
+    if not isinstance(points, Mapping):
+        raise InputError(f"{what} body points must be a mapping name -> [x, y, z]")
+    out = {}
+    for name in BODY_POINTS:
+        if name not in points:
+            raise InputError(f"{what} body points: missing {name!r} (needs {BODY_POINTS})")
+        out[name] = validate_position(points[name], f"{what} body point {name}")
+    return out
+
+
+def whole_body_segments() -> tuple[str, ...]:
+    """The capsules of a whole-body drawing: :func:`body_segment_names` with legs, plus the
+    pelvis (hip to hip) and the abdomen (pelvis to the lumbar joint)."""
+    return (*body_segment_names(legs=True), "pelvis", "abdomen")
+
+
+def whole_body_capsules(
+    arms: Mapping[str, SkeletonArm], points: Mapping[str, np.ndarray], height: float
+) -> dict[str, Capsule]:
+    """Capsules of a whole-body model at its joint centres [m] (:data:`BODY_POINTS`, world),
+    the arms from theirs: abdomen pelvis -> spine, trunk spine -> the shoulders' midpoint,
+    neck from ``neck`` along the head axis n = head_top - neck to the chin (0.286 |n|: chin
+    and shoulders of Fig. 4.1 over the head length 0.182 H), the head a sphere above it,
+    thighs and shanks through the knees, the feet forward along the pelvis' heading (the
+    horizontal normal of the hip line). Radii as :func:`body_capsules`."""
+    h = _positive(height, "body height")
+    missing = [s for s in SIDES if s not in arms]
+    if missing:
+        raise InputError(f"a body needs both arms; missing {missing}")
+    p = check_body_points(points, "whole-body")
+    r = {k: v * h for k, v in BODY_RADIUS_FRACTIONS.items()}
+    mid = 0.5 * (arms["left"].shoulder + arms["right"].shoulder)
+    n = p["head_top"] - p["neck"]
+    chin_share = (CHIN_HEIGHT_FRACTION - SHOULDER_HEIGHT_FRACTION) / (1 - SHOULDER_HEIGHT_FRACTION)
+    chin = p["neck"] + chin_share * n
+    n_unit = n / max(float(np.linalg.norm(n)), MIN_LENGTH)
+    across = p["left_hip"] - p["right_hip"]
+    across[2] = 0.0
+    fwd = np.cross(across, [0.0, 0.0, 1.0])
+    fwd = fwd / max(float(np.linalg.norm(fwd)), MIN_LENGTH)
+    out = {
+        "trunk": Capsule(p["spine"], mid, r["trunk"]),
+        "shoulders": Capsule(arms["right"].shoulder, arms["left"].shoulder, r["shoulders"]),
+        "neck": Capsule(p["neck"], chin, r["neck"]),
+        "head": Capsule(chin + r["head"] * n_unit, chin + r["head"] * n_unit, r["head"]),
+    }
+    for side in SIDES:
+        a = arms[side]
+        out[f"{side}_upper_arm"] = Capsule(a.shoulder, a.elbow, r["upper_arm"])
+        out[f"{side}_forearm"] = Capsule(a.elbow, a.wrist, r["forearm"])
+        out[f"{side}_hand"] = Capsule(a.wrist, a.wrist, r["hand"])
+    for side in SIDES:
+        hip, knee, ankle = (p[f"{side}_{j}"] for j in ("hip", "knee", "ankle"))
+        out[f"{side}_thigh"] = Capsule(hip, knee, r["thigh"])
+        out[f"{side}_shank"] = Capsule(knee, ankle, r["shank"])
+        out[f"{side}_foot"] = Capsule(ankle, ankle + 0.75 * FOOT_LENGTH_FRACTION * h * fwd, r["foot"])
+    out["pelvis"] = Capsule(p["right_hip"], p["left_hip"], r["trunk"] * 0.8)
+    out["abdomen"] = Capsule(p["pelvis"], p["spine"], r["trunk"])
+    return out
+
+
+#: The lines a skeleton draws through a whole body's points (name -> from, to).
+SKELETON_BODY_LINES = {
+    "pelvis": ("right_hip", "left_hip"),
+    "spine": ("pelvis", "spine"),
+    "thorax": ("spine", "neck"),
+    "head": ("neck", "head_top"),
+    "left_thigh": ("left_hip", "left_knee"),
+    "left_shank": ("left_knee", "left_ankle"),
+    "right_thigh": ("right_hip", "right_knee"),
+    "right_shank": ("right_knee", "right_ankle"),
+}
 
 
 def scene_bounds(points: np.ndarray, margin: float = 0.1) -> tuple[np.ndarray, np.ndarray]:

@@ -23,10 +23,14 @@ from ergotasks.viz.geometry import (
     WorldEllipsoid,
     _ellipsoid_parts,
     _to_skeleton,
+    SKELETON_BODY_LINES,
     body_capsules,
     body_segment_names,
+    check_body_points,
     segment_pose,
     skeleton_points,
+    whole_body_capsules,
+    whole_body_segments,
 )
 
 if TYPE_CHECKING:
@@ -155,22 +159,33 @@ class SkeletonHandle(_Item):
         sides: The arms drawn (fixed when added).
         segments: Segment names, e.g. ``left_upper_arm``, ``shoulders``, ``trunk``.
         trunk_length: Length of the trunk line below the shoulder midpoint [m] (0: none).
+        body: A whole body's points (world, fixed; :data:`~ergotasks.viz.geometry.BODY_POINTS`)
+            drawn as the lines of :data:`~ergotasks.viz.geometry.SKELETON_BODY_LINES` (spine,
+            head, pelvis, legs) instead of the trunk line, or None.
         points: Last joint centres sent, per side.
     """
 
     kind = "skeletons"
 
     def __init__(
-        self, scene: Scene, name: str, sides: tuple[str, ...], trunk_length: float
+        self,
+        scene: Scene,
+        name: str,
+        sides: tuple[str, ...],
+        trunk_length: float,
+        body: Mapping[str, np.ndarray] | None = None,
     ) -> None:
         super().__init__(scene, name)
         self.sides = sides
         self.trunk_length = trunk_length
+        self.body = None if body is None else check_body_points(body, f"skeleton {name!r}")
         segs = [f"{s}_{seg}" for s in sides for seg in ("upper_arm", "forearm")]
         if len(sides) == 2:
             segs.append("shoulders")
-            if trunk_length > 0.0:
+            if trunk_length > 0.0 and self.body is None:
                 segs.append("trunk")
+        if self.body is not None:
+            segs.extend(SKELETON_BODY_LINES)
         self.segments = tuple(segs)
         self.points: dict[str, SkeletonArm] = {}
 
@@ -184,6 +199,9 @@ class SkeletonHandle(_Item):
         if "trunk" in self.segments:
             mid = 0.5 * (pts["left"].shoulder + pts["right"].shoulder)
             ends["trunk"] = (mid, mid - np.array([0.0, 0.0, self.trunk_length]))
+        if self.body is not None:
+            for seg, (a, b) in SKELETON_BODY_LINES.items():
+                ends[seg] = (self.body[a], self.body[b])
         return ends
 
     def _check(self, points: object) -> dict[str, SkeletonArm]:
@@ -231,6 +249,9 @@ class BodyHandle(_Item):
         torso: Torso frame in the world.
         height: Body height H [m] that places the trunk, head and legs.
         floor_z: Floor height [m] (world z), or None: no legs.
+        body: A whole body's points (world, fixed), drawn by
+            :func:`~ergotasks.viz.geometry.whole_body_capsules` (its trunk, head and legs
+            instead of the standing ones placed from the height), or None.
         segments: Capsule names.
         q: Last arm angles sent, (2, 4) [rad] (left, right).
     """
@@ -246,14 +267,19 @@ class BodyHandle(_Item):
         height: float,
         floor_z: float | None,
         q: np.ndarray,
+        body: Mapping[str, np.ndarray] | None = None,
     ) -> None:
         super().__init__(scene, name)
         self.model = model
         self.torso = torso
         self.height = float(height)
         self.floor_z = floor_z
+        self.body = None if body is None else check_body_points(body, f"body {name!r}")
         caps = self.capsules(q)
-        self.segments = body_segment_names(legs="left_thigh" in caps)
+        if self.body is not None:
+            self.segments = whole_body_segments()
+        else:
+            self.segments = body_segment_names(legs="left_thigh" in caps)
         self.q = np.zeros((2, 4))
 
     def check_q(self, q: object) -> np.ndarray:
@@ -270,6 +296,8 @@ class BodyHandle(_Item):
         """The body's capsules at arm angles ``q`` (2, 4) [rad], by segment name."""
         arr = self.check_q(q)
         arms = skeleton_points(self.model, arr[0], arr[1], self.torso)
+        if self.body is not None:
+            return whole_body_capsules(arms, self.body, self.height)
         return body_capsules(arms, self.torso, self.height, self.floor_z)
 
     def _poses(self, q: object) -> list[NodePose]:

@@ -471,6 +471,7 @@ class Scene:
         joint_radius: float = 0.03,
         segment_radius: float = 0.015,
         trunk_length: float = 0.5,
+        body_points: Mapping[str, Any] | None = None,
     ) -> SkeletonHandle:
         """Draw a skeleton from side -> {shoulder, elbow, wrist} world positions [m].
 
@@ -478,6 +479,9 @@ class Scene:
         along the segments; with both arms also the shoulder line and a trunk line of
         ``trunk_length`` [m] (0: none) straight down from the shoulder midpoint. Use
         :data:`INITIAL_COLOR` (grey) and :data:`OPTIMISED_COLOR` (green) for the two postures.
+        ``body_points``: a whole body's joint centres (world [m],
+        :data:`~ergotasks.viz.geometry.BODY_POINTS`), drawn as spine, head, pelvis and leg
+        lines in place of the trunk line (they stay when the arms move).
         """
         name = _name(name, "skeleton")
         pts = _to_skeleton(points)
@@ -487,7 +491,7 @@ class Scene:
         trunk = float(trunk_length)
         if not (math.isfinite(trunk) and trunk >= 0.0):
             raise InputError(f"skeleton trunk_length must be >= 0 m, got {trunk_length!r}")
-        handle = SkeletonHandle(self, name, tuple(pts), trunk)
+        handle = SkeletonHandle(self, name, tuple(pts), trunk, body_points)
         self._register(handle)
         material = _material(rgb, alpha)
         for s in handle.sides:
@@ -508,11 +512,15 @@ class Scene:
         color: object = HUMAN_COLOR,
         opacity: float | None = None,
         floor_z: float | None = 0.0,
+        body_points: Mapping[str, Any] | None = None,
     ) -> BodyHandle:
         """Draw the human as a body of capsules at arm angles ``q`` (2, 4) [rad] (left, right).
 
         ``torso`` places the body in the world, ``height`` [m] sizes the trunk, head and legs
         (:func:`~ergotasks.viz.geometry.body_capsules`); ``floor_z`` [m] (None: no legs).
+        ``body_points``: a whole-body model's joint centres (world [m],
+        :data:`~ergotasks.viz.geometry.BODY_POINTS`): its trunk, head and legs are drawn
+        there (:func:`~ergotasks.viz.geometry.whole_body_capsules`) instead.
         Move it with ``scene.item("bodies", name).set_q(q_left, q_right)`` or
         :meth:`animate` (``bodies={name: (n, 2, 4)}``).
         """
@@ -523,7 +531,9 @@ class Scene:
         floor = None if floor_z is None else float(floor_z)
         if floor is not None and not math.isfinite(floor):
             raise InputError(f"body {name!r} floor_z must be finite or None, got {floor_z!r}")
-        handle = BodyHandle(self, name, model, torso, _positive(height, "body height"), floor, q)
+        handle = BodyHandle(
+            self, name, model, torso, _positive(height, "body height"), floor, q, body_points
+        )
         caps = handle.capsules(q)
         self._register(handle)
         material = _material(rgb, alpha)
@@ -566,6 +576,8 @@ class Scene:
         for item in self._items["skeletons"].values():
             for arm in item.points.values():
                 pts.extend(arm)
+            if item.body is not None:
+                pts.extend(item.body.values())
         for item in self._items["ellipsoids"].values():
             pts.append(item.matrix[:3, 3])
         for item in self._items["frames"].values():

@@ -5,6 +5,12 @@ frames, the wrist force ellipsoids and the robot hand targets, framed by the cam
 legend. Without a simulation the body, the robot and the object are drawn at the optimised
 posture and the generated targets.
 
+A whole-body run (``optimization.trunk``) draws the model's trunk, head and legs: the body at
+the optimised trunk (where the simulated human's torso stays during the carry), and the two
+stick postures through the whole body (initial grey, optimised green, as ``posture.png``),
+each with the arms where that posture's trunk puts the shoulders. An arms-only scene is
+unchanged.
+
 Live use (``live --meshcat``): :func:`build_run_scene` returns the :class:`Scene`; update it
 with ``scene.item("bodies", "human").set_q(q_left, q_right)`` (arm angles [rad]),
 ``scene.item("robots", "curi").set_q(q)`` (14 joints [rad]),
@@ -76,10 +82,20 @@ def _robot_base_pose(run: Any) -> np.ndarray:
     return pose
 
 
+def _whole_body(run: Any, q: np.ndarray) -> tuple[Any, dict | None]:
+    """The arm frame and the whole-body points (world) of posture q: a trunk run's through
+    the trunk angles, else the subject's torso and None."""
+    body = getattr(run.subject, "body", None)
+    if body is None or len(q) == 8:
+        return run.subject.torso, None
+    return run.human_frame(q), body.points_world(np.asarray(q)[8:11])
+
+
 def build_run_scene(run: Any) -> Scene:
     """The run's scene, at the start of the transition, animated along the simulation."""
     subject, model = run.subject, run.subject.model
     q0, q1 = run.posture.q_init, run.posture.q_opt
+    (frame0, body0), (frame1, body1) = _whole_body(run, q0), _whole_body(run, q1)
     scene = Scene()
     scene.add_floor(z=0.0)
     robot = scene.add_robot(
@@ -96,11 +112,18 @@ def build_run_scene(run: Any) -> Scene:
     scene.add_object("object_target", size, run.pose_targets.object_pose, opacity=0.25)
     for name, pose in _grasp_poses(run, run.resolved.object_pose).items():
         scene.add_frame(name, pose, length=GRASP_FRAME_LENGTH)
-    scene.add_body("human", model, subject.torso, subject.height, _arms(q0), floor_z=0.0)
-    for name, q, color in (("initial", q0, INITIAL_COLOR), ("optimised", q1, OPTIMISED_COLOR)):
-        sk = skeleton_points(model, q[LEFT], q[RIGHT], subject.torso)
-        scene.add_skeleton(name, _points(sk), color=color, trunk_length=0.0)
-        for side, ell in wrist_force_ellipsoids(model, q[LEFT], q[RIGHT], subject.torso).items():
+    if body1 is None:
+        scene.add_body("human", model, subject.torso, subject.height, _arms(q0), floor_z=0.0)
+    else:  # the simulated torso: the optimised one, fixed during the carry
+        scene.add_body(
+            "human", model, frame1, subject.height, _arms(q1), floor_z=0.0, body_points=body1
+        )
+    postures = (("initial", q0, INITIAL_COLOR, frame0, body0),
+                ("optimised", q1, OPTIMISED_COLOR, frame1, body1))  # fmt: skip
+    for name, q, color, frame, body in postures:
+        sk = skeleton_points(model, q[LEFT], q[RIGHT], frame)
+        scene.add_skeleton(name, _points(sk), color=color, trunk_length=0.0, body_points=body)
+        for side, ell in wrist_force_ellipsoids(model, q[LEFT], q[RIGHT], frame).items():
             scene.add_ellipsoid(
                 f"{name}_{side}",
                 ell.center,
@@ -116,6 +139,9 @@ def build_run_scene(run: Any) -> Scene:
     legend = list(LEGEND)
     if not simulated:
         legend[0] = ("human (optimised posture)", HUMAN_COLOR)
+    if body1 is not None:
+        legend[1] = ("initial posture (body and arms)", INITIAL_COLOR)
+        legend[2] = ("optimised posture (body and arms)", OPTIMISED_COLOR)
     scene.set_legend(legend)
     if simulated:
         idx = np.unique(np.linspace(0, len(sim.t) - 1, MAX_ANIMATION_FRAMES).astype(int))
