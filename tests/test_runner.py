@@ -492,7 +492,9 @@ TRUNK_SCENARIO = REPO / "scenarios" / "hrc_box_flexed_trunk.yaml"
 def trunk_run(tmp_path_factory) -> tuple[Path, dict]:
     """The shipped whole-body scenario, a short simulation, no muscles (needs no ../shared)."""
     out = tmp_path_factory.mktemp("trunk")
-    code = main(["run", str(TRUNK_SCENARIO), "--out", str(out), "--no-muscles", "--duration", "1.5"])
+    code = main(
+        ["run", str(TRUNK_SCENARIO), "--out", str(out), "--no-muscles", "--duration", "1.5"]
+    )
     assert code == 0
     return out, json.loads((out / "report.json").read_text())
 

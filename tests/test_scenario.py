@@ -1233,9 +1233,11 @@ def test_full_body_recording_subject_is_the_body_it_was_recorded_from(
     rot = Rotation.from_euler("z", 70, degrees=True).as_matrix()
     if up == "y":  # y up: z of the scene becomes y of the capture
         rot = Rotation.from_euler("x", -90, degrees=True).as_matrix() @ rot
-    csv = write_csv(_body_recording(body_subject, rot, np.array([2.0, -1.0, 0.3])), tmp_path / "b.csv")
+    csv = write_csv(
+        _body_recording(body_subject, rot, np.array([2.0, -1.0, 0.3])), tmp_path / "b.csv"
+    )
     text = _csv_scenario(csv, frame=1).replace("subject:\n", f"subject:\n  up: {up}\n")
-    s = resolve_subject(loads(text.replace("optimization", "x") + "optimization: {trunk: true}\n"))
+    s = resolve_subject(loads(text + "optimization: {trunk: true}\n"))
     assert s.ik_residual < 1e-6
     np.testing.assert_allclose(s.q, body_subject.q, atol=1e-6)
     np.testing.assert_allclose(s.body.theta_init, body_subject.body.theta_init, atol=1e-9)

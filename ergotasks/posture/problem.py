@@ -399,41 +399,27 @@ class PostureResult:
                 for side, arm in (("left", st.left), ("right", st.right))
             }
 
+        from ergotasks.posture.summary import posture_summary
+
         p = self.problem
-        return {
-            "status": self.status,
-            "message": self.message,
-            "backend": self.backend,
-            "iterations": self.iterations,
-            "solve_time_s": self.solve_time_s,
-            "q_init": {"left": self.q_init[LEFT].tolist(), "right": self.q_init[RIGHT].tolist()},
-            "q_opt": {"left": self.q_opt[LEFT].tolist(), "right": self.q_opt[RIGHT].tolist()},
-            "points_init": points(self.q_init),
-            "points_opt": points(self.q_opt),
-            "wrist_init": {s: v["wrist"] for s, v in points(self.q_init).items()},
-            "wrist_opt": {s: v["wrist"] for s, v in points(self.q_opt).items()},
-            "score_init": before["score"],
-            "score_opt": after["score"],
-            "manipulability_deviation_init": before["manipulability_deviation"],
-            "manipulability_deviation_opt": after["manipulability_deviation"],
-            "cost_init": before["cost"],
-            "cost_opt": after["cost"],
-            "before": before,
-            "after": after,
-            "parameters": {
-                "alpha": p.alpha,
-                "beta": p.beta,
-                "gamma": p.gamma,
-                "m0": p.m0,
-                "eps": p.eps,
-                "variant": p.variant,
-                "reading": p.reading,
-                "aggregation": p.aggregation,
-                "load_direction_torso": p.load_direction.tolist(),
-                "wrist_distance_m": p.target_wrist_distance,
-            },
-            "cost_history": list(self.cost_history),
+        q = [
+            {"left": x[LEFT].tolist(), "right": x[RIGHT].tolist()}
+            for x in (self.q_init, self.q_opt)
+        ]
+        parameters = {
+            "alpha": p.alpha,
+            "beta": p.beta,
+            "gamma": p.gamma,
+            "m0": p.m0,
+            "eps": p.eps,
+            "variant": p.variant,
+            "reading": p.reading,
+            "aggregation": p.aggregation,
+            "load_direction_torso": p.load_direction.tolist(),
+            "wrist_distance_m": p.target_wrist_distance,
         }
+        pts = (points(self.q_init), points(self.q_opt))
+        return posture_summary(self, (q[0], q[1]), pts, (before, after), parameters)
 
     def to_json(self, torso: TorsoFrame | None = None) -> str:
         """:meth:`to_dict` as JSON text."""

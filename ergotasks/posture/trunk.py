@@ -63,6 +63,7 @@ from ergotasks.metrics.ergonomics import arm_score, arm_score_and_gradient
 from ergotasks.metrics.manipulability import unit_direction
 from ergotasks.posture.problem import FEASIBILITY_TOL, LOWER, UPPER, PostureProblem, PostureResult
 from ergotasks.posture.stationarity import DEFAULT_SCALE, Stationarity
+from ergotasks.posture.summary import posture_summary
 from ergotasks.posture.trust_region import TrustRegionOptions, default_starts, multistart_solve
 from ergotasks.tasks.base import check_weight
 from ergotasks.tasks.trunk import (
@@ -1074,54 +1075,38 @@ def trunk_result_dict(result: PostureResult, to_output: np.ndarray | None = None
     before, points_init = evaluate(x0)
     after, points_opt = evaluate(x1)
     reba0, reba1 = whole_body_reba(p, x0), whole_body_reba(p, x1)
-    return {
-        "status": result.status,
-        "message": result.message,
-        "backend": result.backend,
-        "iterations": result.iterations,
-        "solve_time_s": result.solve_time_s,
+    parameters = {
+        "alpha": p.alpha,
+        "beta": p.arms.beta,
+        "gamma": p.arms.gamma,
+        "m0": p.arms.m0,
+        "eps": p.eps,
+        "variant": p.variant,
+        "reading": p.arms.reading,
+        "aggregation": p.aggregation,
+        "trunk_weight": p.trunk_weight,
+        "trunk_gamma": p.trunk_gamma,
+        "trunk_margin_deg": p.trunk_margin_deg,
+        "load_direction_world": world(p.load_direction_world),
+        "wrist_distance_m": p.target_wrist_distance,
+        "trunk_limits_deg": {
+            n: [math.degrees(lo), math.degrees(hi)]
+            for n, lo, hi in zip(names, TRUNK_LOWER, TRUNK_UPPER, strict=True)
+        },
+    }
+    extra = {
         "trunk": True,
-        "q_init": q_dict(x0),
-        "q_opt": q_dict(x1),
-        "points_init": points_init,
-        "points_opt": points_opt,
-        "wrist_init": {s: points_init[s]["wrist"] for s in ("left", "right")},
-        "wrist_opt": {s: points_opt[s]["wrist"] for s in ("left", "right")},
-        "score_init": before["score"],
-        "score_opt": after["score"],
         "trunk_score_init": before["trunk_score"],
         "trunk_score_opt": after["trunk_score"],
         "reba_score_init": reba0["reba_score"],
         "reba_score_opt": reba1["reba_score"],
         "reba_init": reba0,
         "reba_opt": reba1,
-        "manipulability_deviation_init": before["manipulability_deviation"],
-        "manipulability_deviation_opt": after["manipulability_deviation"],
-        "cost_init": before["cost"],
-        "cost_opt": after["cost"],
-        "before": before,
-        "after": after,
-        "parameters": {
-            "alpha": p.alpha,
-            "beta": p.arms.beta,
-            "gamma": p.arms.gamma,
-            "m0": p.arms.m0,
-            "eps": p.eps,
-            "variant": p.variant,
-            "reading": p.arms.reading,
-            "aggregation": p.aggregation,
-            "trunk_weight": p.trunk_weight,
-            "trunk_gamma": p.trunk_gamma,
-            "trunk_margin_deg": p.trunk_margin_deg,
-            "load_direction_world": world(p.load_direction_world),
-            "wrist_distance_m": p.target_wrist_distance,
-            "trunk_limits_deg": {
-                n: [math.degrees(lo), math.degrees(hi)]
-                for n, lo, hi in zip(names, TRUNK_LOWER, TRUNK_UPPER, strict=True)
-            },
-        },
-        "cost_history": list(result.cost_history),
     }
+    return posture_summary(
+        result, (q_dict(x0), q_dict(x1)), (points_init, points_opt), (before, after),
+        parameters, extra,
+    )  # fmt: skip
 
 
 def optimize_recording_frame(

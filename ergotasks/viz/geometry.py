@@ -531,7 +531,9 @@ def whole_body_capsules(
         hip, knee, ankle = (p[f"{side}_{j}"] for j in ("hip", "knee", "ankle"))
         out[f"{side}_thigh"] = Capsule(hip, knee, r["thigh"])
         out[f"{side}_shank"] = Capsule(knee, ankle, r["shank"])
-        out[f"{side}_foot"] = Capsule(ankle, ankle + 0.75 * FOOT_LENGTH_FRACTION * h * fwd, r["foot"])
+        out[f"{side}_foot"] = Capsule(
+            ankle, ankle + 0.75 * FOOT_LENGTH_FRACTION * h * fwd, r["foot"]
+        )
     out["pelvis"] = Capsule(p["right_hip"], p["left_hip"], r["trunk"] * 0.8)
     out["abdomen"] = Capsule(p["pelvis"], p["spine"], r["trunk"])
     return out

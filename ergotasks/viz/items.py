@@ -18,12 +18,12 @@ from ergotasks.posegen import validate_pose
 from ergotasks.viz._meshcat import mg, mtf
 from ergotasks.viz.geometry import (
     JOINTS,
+    SKELETON_BODY_LINES,
     NodePose,
     SkeletonArm,
     WorldEllipsoid,
     _ellipsoid_parts,
     _to_skeleton,
-    SKELETON_BODY_LINES,
     body_capsules,
     body_segment_names,
     check_body_points,
