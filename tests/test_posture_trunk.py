@@ -339,3 +339,68 @@ def test_manipulability_hessians_match_finite_differences(theta_deg, load) -> No
     numeric = _fd(lambda y: task.compute_jacobian(pt.TrunkState(p, y)), x)  # (2, 11, 11)
     np.testing.assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(analytic, analytic.transpose(0, 2, 1), atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- the neck
+
+
+def _neck_problem(neck_deg: tuple[float, float], theta_deg=(36.0, 11.0, 4.0)):
+    """The synthetic frame of make_problem with the recorded neck at ``neck_deg``."""
+    p = make_problem(theta_deg)
+    q = p.body.q_body.copy()
+    q[[tr.JOINT_NAMES.index(n) for n in ("neck_flexion", "neck_lateral_bending")]] = np.radians(
+        neck_deg
+    )
+    body = pt.TrunkBody(p.body.geometry, q, p.body.base, p.body.arm_offset)
+    return pt.TrunkPostureProblem(p.arms, body, p.load_direction_world)
+
+
+def _head_angles(points: dict) -> np.ndarray:
+    """The head axis' REBA angles (neck + trunk) [deg] of a whole body's points."""
+    from ergotasks.human.wholebody import body_angles
+
+    a = body_angles(points)
+    return np.array(
+        [a.trunk_flexion + a.neck_flexion, a.trunk_side_bending + a.neck_side_bending]
+    )
+
+
+@pytest.mark.parametrize("neck_deg", [(0.0, 0.0), (-10.0, -3.0)])
+def test_the_reposed_neck_at_the_recorded_trunk_is_the_recording_s(neck_deg) -> None:
+    p = _neck_problem(neck_deg)
+    r0 = pt.whole_body_reba(p, p.q_init)  # inside the band (1 deg margin): nothing to do
+    assert -4.0 < r0["neck_flexion_deg"] < 19.0 and r0["reba_neck"] == 1
+    np.testing.assert_allclose(
+        p.neck(p.q_init, optimised=True), np.radians(neck_deg), atol=1e-9
+    )
+
+
+@pytest.mark.parametrize("neck_deg", [(0.0, 0.0), (-30.0, 0.0), (30.0, -20.0), (-10.0, 15.0)])
+@pytest.mark.parametrize("dtheta_deg", [(-30.0, -10.0, -4.0), (-20.0, 0.0, 0.0), (0.0, 0.0, 0.0)])
+def test_the_reposed_neck_keeps_the_head_in_the_reba_band(neck_deg, dtheta_deg) -> None:
+    from ergotasks.human.wholebody import NECK_EXTENSION_TOLERANCE_DEG as TOL
+
+    p = _neck_problem(neck_deg)
+    x = p.q_init.copy()
+    x[TRUNK_COLUMNS] += np.radians(dtheta_deg)
+    r0, r1 = pt.whole_body_reba(p, p.q_init), pt.whole_body_reba(p, x, optimised=True)
+    assert r1["reba_neck"] == 1 and r1["reba_neck"] <= r0["reba_neck"]
+    assert -TOL + 1.0 - 1e-9 <= r1["neck_flexion_deg"] <= 19.0 + 1e-9
+    # the head keeps its world orientation unless the band stops it
+    want = _head_angles(p.body_points(p.q_init, False))
+    got = _head_angles(p.body_points(x, True))
+    trunk = np.array([r1["trunk_flexion_deg"], r1["trunk_side_bending_deg"]])
+    inside = (want - trunk >= [-TOL + 1.0, -9.0]) & (want - trunk <= [19.0, 9.0])
+    np.testing.assert_allclose(got[inside], want[inside], atol=1e-9)
+    # the neck does not move anything the cost sees
+    pts0, pts1 = p.body.points_world(x[TRUNK_COLUMNS]), p.body_points(x, True)
+    for name in ("pelvis", "spine", "neck", "left_shoulder", "left_knee"):
+        np.testing.assert_allclose(pts1[name], pts0[name], atol=1e-12)
+
+
+def test_posture_json_gives_both_necks(solved) -> None:
+    data = pt.trunk_result_dict(solved["placo"])
+    assert data["q_init"]["neck"] == {"flexion": 0.0, "lateral_bending": 0.0}
+    neck = data["q_opt"]["neck"]
+    assert set(neck) == {"flexion", "lateral_bending"}
+    assert data["reba_opt"]["reba_neck"] <= data["reba_init"]["reba_neck"]

@@ -21,6 +21,16 @@ direction does: u_A(theta) = R_A(theta)^T u_B with u_B the world load direction 
 pelvis (base) frame, du_A/dtheta_k = -R_A^T (omega_k x u_B), omega_k the axis of trunk joint
 k in the base frame (:class:`~ergotasks.tasks.trunk.TrunkManipulabilityTask`).
 
+The neck. No term of the cost depends on the neck angles (the arms hang from the thorax,
+the trunk axis ends at the neck joint), so they are not variables of the QP: the optimised
+posture's neck is chosen after the solve, in closed form (:meth:`TrunkBody.reposed_neck`):
+the head keeps its orientation in the world (the person keeps looking where they looked),
+clipped into the REBA neck band relative to the new trunk (1 deg inside its edges, the trunk
+score's margin). So ``reba_neck`` of the optimum is 1 unless the neck's joint limits bind, and
+never above the recording's: with the neck fixed to the thorax, straightening the trunk
+turned the head with it and raised the neck score on 5 of 6 flexed frames of the shared
+full-body recording (extension relative to the straightened trunk).
+
 Back ends (:func:`solve_trunk`). placo and mink iterate the trust-region loop of
 :mod:`ergotasks.posture.trust_region` on one QP per step (:func:`trunk_qp`: the tasks'
 Gauss-Newton terms, the worst-arm epigraph with one plane per smooth piece of each arm's
@@ -78,6 +88,7 @@ from ergotasks.tasks.trunk import (
 )
 
 _TRUNK_INDEX = [BODY_JOINTS.index(n) for n in TRUNK_JOINTS]
+_NECK_INDEX = [BODY_JOINTS.index(n) for n in ("neck_flexion", "neck_lateral_bending")]
 TRUNK_LOWER = BODY_LIMITS[_TRUNK_INDEX, 0].copy()
 TRUNK_UPPER = BODY_LIMITS[_TRUNK_INDEX, 1].copy()
 TRUNK_DEFAULTS = {
@@ -179,11 +190,56 @@ class TrunkBody:
                 axes.append(poses.rotation[joint.parent] @ joint.axis)
         return poses.rotation[TORSO_LINK] @ self.arm_offset.rotation, np.stack(axes, axis=1)
 
-    def points_world(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+    def points_world(
+        self, theta: np.ndarray, neck: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """Every whole-body point (:data:`ergotasks.human.trunk.POINT_NAMES`) in the world [m]
-        with the trunk at theta (the recording's pelvis, legs and neck angles)."""
-        pts = forward_kinematics(self.geometry, self.body_q(theta))
+        with the trunk at theta and the neck at ``neck`` (flexion, lateral bending) [rad]
+        (None: the recording's; the pelvis and legs are always the recording's)."""
+        q = self.body_q(theta)
+        if neck is not None:
+            q[_NECK_INDEX] = neck
+        pts = forward_kinematics(self.geometry, q)
         return {k: self.base.to_world(v) for k, v in pts.items()}
+
+    def reposed_neck(self, theta: np.ndarray, margin_deg: float = 1.0) -> np.ndarray:
+        """The neck (flexion, lateral bending) (2,) [rad] of the optimised posture at trunk
+        theta: the head keeps its orientation in the world as far as the REBA neck band
+        allows (module docstring, "The neck"). With H the head axis' REBA angles in the
+        pelvis frame (atan2(n.x, n.z), atan2(n.y, n.z)) and T the trunk's at theta, the neck's
+        REBA angles are ``clip(H_init - T, band)``, band [-5 + m, 20 - m] deg of flexion
+        (:data:`ergotasks.human.wholebody.NECK_EXTENSION_TOLERANCE_DEG`, the 20 deg of
+        :func:`ergotasks.metrics.reba.neck_score`) and |side bending| <= 10 - m deg, m the
+        margin; the head axis ``(tan(T_f + N_f), tan(T_s + N_s), 1)`` (pelvis frame) then
+        gives the joint angles as :func:`ergotasks.human.trunk.fit_recording` does, clipped
+        to the neck's joint limits."""
+        from ergotasks.human.torso import torso_frame_from_shoulders
+        from ergotasks.human.wholebody import (
+            NECK_EXTENSION_TOLERANCE_DEG,
+            NECK_SIDE_BENDING_THRESHOLD_DEG,
+            body_angles,
+        )
+
+        m = float(margin_deg)
+        a0 = body_angles(forward_kinematics(self.geometry, self.q_body))
+        head = (a0.trunk_flexion + a0.neck_flexion, a0.trunk_side_bending + a0.neck_side_bending)
+        q = self.body_q(theta)
+        poses = link_poses(self.geometry, q)
+        pts = forward_kinematics(self.geometry, q)
+        a = body_angles(pts)
+        flex = np.clip(head[0] - a.trunk_flexion, -NECK_EXTENSION_TOLERANCE_DEG + m, 20.0 - m)
+        side_lim = NECK_SIDE_BENDING_THRESHOLD_DEG - m
+        side = np.clip(head[1] - a.trunk_side_bending, -side_lim, side_lim)
+        n = np.array(
+            [math.tan(math.radians(a.trunk_flexion + flex)),
+             math.tan(math.radians(a.trunk_side_bending + side)), 1.0]
+        )  # fmt: skip
+        pelvis, _ = torso_frame_from_shoulders(pts["left_hip"], pts["right_hip"])
+        n_local = poses.rotation["thorax"].T @ pelvis.rotation @ (n / np.linalg.norm(n))
+        out = np.array(
+            [math.atan2(n_local[0], n_local[2]), math.asin(float(np.clip(n_local[1], -1, 1)))]
+        )
+        return np.clip(out, BODY_LIMITS[_NECK_INDEX, 0], BODY_LIMITS[_NECK_INDEX, 1])
 
 
 class TrunkScoreValue(NamedTuple):
@@ -441,6 +497,21 @@ class TrunkPostureProblem:
 
     def is_feasible(self, x: np.ndarray, tol: float = FEASIBILITY_TOL) -> bool:
         return self.limit_violation(x) <= tol and self.constraint_violation(x) <= tol
+
+    # ----------------------------------------------------------------- the whole body
+    def neck(self, x: np.ndarray, optimised: bool) -> np.ndarray:
+        """The neck (flexion, lateral bending) (2,) [rad] of posture x: the recording's, or
+        for an ``optimised`` posture :meth:`TrunkBody.reposed_neck` (module docstring)."""
+        if not optimised:
+            return self.body.q_body[_NECK_INDEX].copy()
+        theta = np.asarray(x, dtype=float)[TRUNK_COLUMNS]
+        return self.body.reposed_neck(theta, self.trunk_margin_deg)
+
+    def body_points(self, x: np.ndarray, optimised: bool) -> dict[str, np.ndarray]:
+        """The whole body of posture x in the world [m] (:meth:`TrunkBody.points_world`, the
+        neck of :meth:`neck`)."""
+        theta = np.asarray(x, dtype=float)[TRUNK_COLUMNS]
+        return self.body.points_world(theta, self.neck(x, optimised))
 
 
 # --------------------------------------------------------------------------- the QP of a step
@@ -974,11 +1045,13 @@ def trunk_descent_rate(
 # --------------------------------------------------------------------------- posture.json
 
 
-def whole_body_reba(problem: TrunkPostureProblem, x: np.ndarray, options: Any = None) -> dict:
+def whole_body_reba(
+    problem: TrunkPostureProblem, x: np.ndarray, options: Any = None, optimised: bool = False
+) -> dict:
     """The REBA scores of posture x (:mod:`ergotasks.human.wholebody`): Table A from the
-    whole-body points at theta (:meth:`TrunkBody.points_world`: trunk, neck, legs), Table B
-    from the worse arm at q, Table C with ``options``
-    (:class:`~ergotasks.human.wholebody.REBAOptions`)."""
+    whole-body points at theta (:meth:`TrunkPostureProblem.body_points`: trunk, neck, legs;
+    ``optimised``: the neck re-posed), Table B from the worse arm at q, Table C with
+    ``options`` (:class:`~ergotasks.human.wholebody.REBAOptions`)."""
     from ergotasks.human.wholebody import (
         REBAOptions,
         body_angles,
@@ -989,7 +1062,7 @@ def whole_body_reba(problem: TrunkPostureProblem, x: np.ndarray, options: Any = 
 
     opt = options or REBAOptions()
     x = np.asarray(x, dtype=float)
-    angles = body_angles(problem.body.points_world(x[TRUNK_COLUMNS]))
+    angles = body_angles(problem.body_points(x, optimised))
     group_a = group_a_scores(angles)
     upper, lower = worse_arm(x[0:4], x[4:8], opt.wrist)
     full = wholebody_reba(group_a, upper, lower, opt)
@@ -1025,17 +1098,20 @@ def trunk_result_dict(result: PostureResult, to_output: np.ndarray | None = None
     out_rot = np.eye(3) if to_output is None else np.asarray(to_output, dtype=float)
     names = ("flexion", "lateral_bending", "axial_rotation")
 
-    def q_dict(x):
+    def q_dict(x, optimised):
         return {
             "left": x[0:4].tolist(),
             "right": x[4:8].tolist(),
             "trunk": dict(zip(names, x[TRUNK_COLUMNS].tolist(), strict=True)),
+            "neck": dict(
+                zip(("flexion", "lateral_bending"), p.neck(x, optimised).tolist(), strict=True)
+            ),
         }
 
     def world(v):
         return (out_rot @ np.asarray(v, dtype=float)).tolist()
 
-    def evaluate(x):
+    def evaluate(x, optimised):
         st = p.state(x)
         frame = p.body.arm_frame(x[TRUNK_COLUMNS])
         manip = p.manipulability_task()
@@ -1068,13 +1144,13 @@ def trunk_result_dict(result: PostureResult, to_output: np.ndarray | None = None
             }
             for k, side in enumerate(("left", "right"))
         }
-        arms["body"] = {name: world(v) for name, v in p.body.points_world(x[TRUNK_COLUMNS]).items()}
+        arms["body"] = {name: world(v) for name, v in p.body_points(x, optimised).items()}
         return ev, arms
 
     x0, x1 = p.q_init, np.asarray(result.q_opt, dtype=float)
-    before, points_init = evaluate(x0)
-    after, points_opt = evaluate(x1)
-    reba0, reba1 = whole_body_reba(p, x0), whole_body_reba(p, x1)
+    before, points_init = evaluate(x0, False)
+    after, points_opt = evaluate(x1, True)
+    reba0, reba1 = whole_body_reba(p, x0), whole_body_reba(p, x1, optimised=True)
     parameters = {
         "alpha": p.alpha,
         "beta": p.arms.beta,
@@ -1104,7 +1180,7 @@ def trunk_result_dict(result: PostureResult, to_output: np.ndarray | None = None
         "reba_opt": reba1,
     }
     return posture_summary(
-        result, (q_dict(x0), q_dict(x1)), (points_init, points_opt), (before, after),
+        result, (q_dict(x0, False), q_dict(x1, True)), (points_init, points_opt), (before, after),
         parameters, extra,
     )  # fmt: skip
 

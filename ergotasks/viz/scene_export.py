@@ -82,20 +82,21 @@ def _robot_base_pose(run: Any) -> np.ndarray:
     return pose
 
 
-def _whole_body(run: Any, q: np.ndarray) -> tuple[Any, dict | None]:
-    """The arm frame and the whole-body points (world) of posture q: a trunk run's through
-    the trunk angles, else the subject's torso and None."""
-    body = getattr(run.subject, "body", None)
-    if body is None or len(q) == 8:
+def _whole_body(run: Any, q: np.ndarray, optimised: bool) -> tuple[Any, dict | None]:
+    """The arm frame and the whole-body points (world) of posture q (the initial or the
+    ``optimised`` one): a trunk run's through its trunk angles (and the optimum's neck,
+    :meth:`~ergotasks.posture.trunk.TrunkPostureProblem.neck`), else the subject's torso and
+    None."""
+    if getattr(run.subject, "body", None) is None or len(q) == 8:
         return run.subject.torso, None
-    return run.human_frame(q), body.points_world(np.asarray(q)[8:11])
+    return run.human_frame(q), run.trunk_problem.body_points(q, optimised)
 
 
 def build_run_scene(run: Any) -> Scene:
     """The run's scene, at the start of the transition, animated along the simulation."""
     subject, model = run.subject, run.subject.model
     q0, q1 = run.posture.q_init, run.posture.q_opt
-    (frame0, body0), (frame1, body1) = _whole_body(run, q0), _whole_body(run, q1)
+    (frame0, body0), (frame1, body1) = _whole_body(run, q0, False), _whole_body(run, q1, True)
     scene = Scene()
     scene.add_floor(z=0.0)
     robot = scene.add_robot(
