@@ -33,6 +33,7 @@ from tests.chain_models import (
     user_frames,
     user_urdf,
 )
+from tests.conftest import BODY_GEOMETRY
 
 MODEL = et.HumanModel.from_height(1.74)
 # In-limit postures away from the reading's singularities (cos q2, cos q4 >= 0.3).
@@ -41,17 +42,7 @@ POSTURES = [
     np.array([0.05, -0.3, -0.5, 0.6, 1.2, 0.9, 0.8, -1.1]),
     np.array([1.5, 1.1, 1.2, -0.9, 0.0, 0.0, 0.0, -np.pi / 6]),  # right arm on the kinks
 ]
-BODY = tr.BodyGeometry(
-    lumbar=np.array([0.01, 0.0, 0.236]),
-    left_hip=np.array([0.0, 0.085, -0.01]),
-    right_hip=np.array([0.005, -0.084, -0.01]),
-    left_shoulder=np.array([-0.024, 0.183, 0.2435]),
-    right_shoulder=np.array([-0.02, -0.18, 0.25]),
-    neck=np.array([0.0, 0.003, 0.224]),
-    head_length=0.18,
-    thigh=0.4215,
-    shank=0.4099,
-)
+BODY = BODY_GEOMETRY
 
 
 def eq8_tasks() -> list[et.Task]:

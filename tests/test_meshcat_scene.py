@@ -1173,7 +1173,6 @@ def test_run_scene_of_a_trunk_run_draws_both_bodies(trunk_run) -> None:
     run = trunk_run
     scene = build_run_scene(run)
     q0, q1 = run.posture.q_init, run.posture.q_opt
-    body = run.subject.body
     b0, b1 = run.trunk_problem.body_points(q0, False), run.trunk_problem.body_points(q1, True)
     assert np.linalg.norm(b0["head_top"] - b1["head_top"]) > 0.1  # the trunk straightened
     human = scene.item("bodies", "human")

@@ -15,22 +15,9 @@ from ergotasks.human.torso import TorsoFrame
 from ergotasks.posture import trunk as pt
 from ergotasks.posture.problem import PostureProblem
 from ergotasks.tasks.trunk import TRUNK_COLUMNS, TrunkManipulabilityTask, TrunkScoreTask
-from tests.conftest import DEMO_CSV, SHARED, require_shared
+from tests.conftest import BODY_GEOMETRY, DEMO_CSV, FULLBODY_CSV, require_shared
 
-FULLBODY_CSV = SHARED / "data" / "cocarry_demo_subject1_fullbody.csv"
-
-GEOMETRY = tr.BodyGeometry(
-    lumbar=np.array([0.01, 0.0, 0.236]),
-    left_hip=np.array([0.0, 0.085, -0.01]),
-    right_hip=np.array([0.005, -0.084, -0.01]),
-    left_shoulder=np.array([-0.024, 0.183, 0.2435]),
-    right_shoulder=np.array([-0.02, -0.18, 0.25]),
-    neck=np.array([0.0, 0.003, 0.224]),
-    head_length=0.18,
-    thigh=0.4215,
-    shank=0.4099,
-    body_mass=74.0,
-)
+GEOMETRY = BODY_GEOMETRY
 Q_ARMS = np.array([0.5, 0.3, 0.2, -1.1, 0.6, 0.25, -0.1, -1.2])
 
 
@@ -87,17 +74,26 @@ def test_manipulability_jacobian_matches_finite_differences(theta_deg, load) -> 
 
 
 @pytest.mark.parametrize("theta_deg", POSTURES)
-def test_load_direction_derivative_matches_finite_differences(theta_deg) -> None:
+@pytest.mark.parametrize(
+    ("value", "derivative", "atol"),
+    [
+        ("load_direction", "load_derivatives", 1e-8),
+        ("load_derivatives", "load_second_derivatives", 1e-7),
+    ],
+)
+def test_load_direction_derivatives_match_finite_differences(
+    theta_deg, value: str, derivative: str, atol: float
+) -> None:
     p = make_problem(theta_deg, (0.3, -0.5, 0.8))
     x = p.q_init
 
-    def u(theta):
+    def at(theta):
         y = x.copy()
         y[TRUNK_COLUMNS] = theta
-        return pt.TrunkState(p, y).load_direction
+        return getattr(pt.TrunkState(p, y), value)
 
-    numeric = _fd(u, x[TRUNK_COLUMNS])
-    np.testing.assert_allclose(p.state(x).load_derivatives, numeric, atol=1e-8)
+    numeric = _fd(at, x[TRUNK_COLUMNS])
+    np.testing.assert_allclose(getattr(p.state(x), derivative), numeric, atol=atol)
 
 
 @pytest.mark.parametrize("theta_deg", [(36.0, 14.0, 4.0), (-12.0, -17.0, 13.0), (45.0, 3.0, -16.0)])
@@ -316,20 +312,6 @@ def test_frame_960_wrists_follow_the_trunk(frame_960) -> None:
 
 
 @pytest.mark.parametrize("theta_deg", POSTURES)
-def test_load_second_derivatives_match_finite_differences(theta_deg) -> None:
-    p = make_problem(theta_deg, (0.3, -0.5, 0.8))
-    x = p.q_init
-
-    def du(theta):
-        y = x.copy()
-        y[TRUNK_COLUMNS] = theta
-        return pt.TrunkState(p, y).load_derivatives
-
-    numeric = _fd(du, x[TRUNK_COLUMNS])
-    np.testing.assert_allclose(p.state(x).load_second_derivatives, numeric, atol=1e-7)
-
-
-@pytest.mark.parametrize("theta_deg", POSTURES)
 @pytest.mark.parametrize("load", [(0.0, 0.0, 1.0), (0.3, -0.5, 0.8)])
 def test_manipulability_hessians_match_finite_differences(theta_deg, load) -> None:
     p = make_problem(theta_deg, load)
@@ -360,9 +342,7 @@ def _head_angles(points: dict) -> np.ndarray:
     from ergotasks.human.wholebody import body_angles
 
     a = body_angles(points)
-    return np.array(
-        [a.trunk_flexion + a.neck_flexion, a.trunk_side_bending + a.neck_side_bending]
-    )
+    return np.array([a.trunk_flexion + a.neck_flexion, a.trunk_side_bending + a.neck_side_bending])
 
 
 @pytest.mark.parametrize("neck_deg", [(0.0, 0.0), (-10.0, -3.0)])
@@ -370,9 +350,7 @@ def test_the_reposed_neck_at_the_recorded_trunk_is_the_recording_s(neck_deg) -> 
     p = _neck_problem(neck_deg)
     r0 = pt.whole_body_reba(p, p.q_init)  # inside the band (1 deg margin): nothing to do
     assert -4.0 < r0["neck_flexion_deg"] < 19.0 and r0["reba_neck"] == 1
-    np.testing.assert_allclose(
-        p.neck(p.q_init, optimised=True), np.radians(neck_deg), atol=1e-9
-    )
+    np.testing.assert_allclose(p.neck(p.q_init, optimised=True), np.radians(neck_deg), atol=1e-9)
 
 
 @pytest.mark.parametrize("neck_deg", [(0.0, 0.0), (-30.0, 0.0), (30.0, -20.0), (-10.0, 15.0)])

@@ -12,24 +12,9 @@ from ergotasks.human import trunk as tr
 from ergotasks.human import wholebody as wb
 from ergotasks.io.recording import read_csv
 from ergotasks.io.synthetic import synthetic_cocarry
-from tests.conftest import SHARED, require_shared
+from tests.conftest import BODY_GEOMETRY, FULLBODY_CSV, require_shared
 
-FULLBODY_CSV = SHARED / "data" / "cocarry_demo_subject1_fullbody.csv"
-
-# A geometry close to the recording's skeleton, with an asymmetric twist so that no
-# coordinate is special.
-GEOMETRY = tr.BodyGeometry(
-    lumbar=np.array([0.01, 0.0, 0.236]),
-    left_hip=np.array([0.0, 0.085, -0.01]),
-    right_hip=np.array([0.005, -0.084, -0.01]),
-    left_shoulder=np.array([-0.024, 0.183, 0.2435]),
-    right_shoulder=np.array([-0.02, -0.18, 0.25]),
-    neck=np.array([0.0, 0.003, 0.224]),
-    head_length=0.18,
-    thigh=0.4215,
-    shank=0.4099,
-    body_mass=74.0,
-)
+GEOMETRY = BODY_GEOMETRY
 
 
 def random_q(n: int, seed: int) -> np.ndarray:

@@ -458,11 +458,21 @@ def body_capsules(
         ankle = top.copy()
         ankle[2] = ankle_z
         knee = ankle + knee_ratio * (top - ankle)
-        toe = ankle + 0.75 * FOOT_LENGTH_FRACTION * h * fwd
-        out[f"{side}_thigh"] = Capsule(top, knee, r["thigh"])
-        out[f"{side}_shank"] = Capsule(knee, ankle, r["shank"])
-        out[f"{side}_foot"] = Capsule(ankle, toe, r["foot"])
+        out |= _leg(side, top, knee, ankle, fwd, h, r)
     return out
+
+
+def _leg(
+    side: str, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, fwd: np.ndarray,
+    height: float, radius: Mapping[str, float],
+) -> dict[str, Capsule]:  # fmt: skip
+    """Thigh, shank and the foot forward along ``fwd`` (0.75 of the foot length) of a leg."""
+    toe = ankle + 0.75 * FOOT_LENGTH_FRACTION * height * fwd
+    return {
+        f"{side}_thigh": Capsule(hip, knee, radius["thigh"]),
+        f"{side}_shank": Capsule(knee, ankle, radius["shank"]),
+        f"{side}_foot": Capsule(ankle, toe, radius["foot"]),
+    }
 
 
 #: The whole-body points a body or skeleton drawing needs
@@ -528,12 +538,7 @@ def whole_body_capsules(
         out[f"{side}_forearm"] = Capsule(a.elbow, a.wrist, r["forearm"])
         out[f"{side}_hand"] = Capsule(a.wrist, a.wrist, r["hand"])
     for side in SIDES:
-        hip, knee, ankle = (p[f"{side}_{j}"] for j in ("hip", "knee", "ankle"))
-        out[f"{side}_thigh"] = Capsule(hip, knee, r["thigh"])
-        out[f"{side}_shank"] = Capsule(knee, ankle, r["shank"])
-        out[f"{side}_foot"] = Capsule(
-            ankle, ankle + 0.75 * FOOT_LENGTH_FRACTION * h * fwd, r["foot"]
-        )
+        out |= _leg(side, *(p[f"{side}_{j}"] for j in ("hip", "knee", "ankle")), fwd, h, r)
     out["pelvis"] = Capsule(p["right_hip"], p["left_hip"], r["trunk"] * 0.8)
     out["abdomen"] = Capsule(p["pelvis"], p["spine"], r["trunk"])
     return out
