@@ -13,7 +13,7 @@ from ergotasks.exceptions import InputError
 from ergotasks.human import trunk as tr
 from ergotasks.human.torso import TorsoFrame
 from ergotasks.posture import trunk as pt
-from ergotasks.posture.problem import PostureProblem
+from ergotasks.posture.problem import PostureProblem, PostureResult
 from ergotasks.tasks.trunk import TRUNK_COLUMNS, TrunkManipulabilityTask, TrunkScoreTask
 from tests.conftest import BODY_GEOMETRY, DEMO_CSV, FULLBODY_CSV, require_shared
 
@@ -382,3 +382,45 @@ def test_posture_json_gives_both_necks(solved) -> None:
     neck = data["q_opt"]["neck"]
     assert set(neck) == {"flexion", "lateral_bending"}
     assert data["reba_opt"]["reba_neck"] <= data["reba_init"]["reba_neck"]
+
+
+# ----------------------------------------------------------------------------- SLSQP starts
+
+
+def test_the_arms_start_is_feasible_and_no_worse_for_the_arms() -> None:
+    p = make_problem()
+    x = pt.arms_start(p)
+    np.testing.assert_array_equal(x[TRUNK_COLUMNS], p.q_init[TRUNK_COLUMNS])
+    assert p.is_feasible(x, 1e-7)
+    assert p.arms.cost(x[:8]) <= p.arms.cost(p.q_init[:8])
+
+
+def test_reference_multistart_keeps_the_lower_cost_start(monkeypatch) -> None:
+    """The selection, without running SLSQP (its path depends on the BLAS and the CPU):
+    stand-in results at x_init and at a straightened trunk."""
+    p = make_problem()
+    upright = p.q_init.copy()
+    upright[TRUNK_COLUMNS] = 0.0
+    assert p.cost(upright) < p.cost(p.q_init)
+    seen = []
+
+    def fake(problem, max_iterations=500, tol=1e-12, x_start=None):
+        seen.append(x_start)
+        x, status = (p.q_init, "converged") if x_start is None else (upright, "max_iterations")
+        return PostureResult(problem, x, status, "stand-in", 3, 0.0, "reference")
+
+    monkeypatch.setattr(pt, "solve_reference", fake)
+    monkeypatch.setattr(pt, "arms_start", lambda problem: upright)
+    res = pt.reference_multistart(p)
+    assert len(seen) == 2 and seen[0] is None and seen[1] is upright
+    np.testing.assert_array_equal(res.q_opt, upright)
+    assert pt.reference_multistart(p, arms_optimum=False).q_opt is p.q_init
+    # a failed start is never chosen, however low its cost
+    monkeypatch.setattr(
+        pt, "solve_reference",
+        lambda problem, x_start=None, **kw: PostureResult(
+            problem, p.q_init if x_start is None else upright,
+            "converged" if x_start is None else "solver_failure", "", 1, 0.0, "reference",
+        ),
+    )  # fmt: skip
+    np.testing.assert_array_equal(pt.reference_multistart(p).q_opt, p.q_init)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -45,7 +46,7 @@ def test_zero_configuration_places_the_points_at_their_offsets() -> None:
 def test_each_trunk_joint_rotates_about_its_axis(angle_deg: float) -> None:
     """Pure flexion tilts the lumbar-to-neck axis forward by the angle, pure lateral bending
     to the left, pure axial rotation turns the shoulder line to the left (closed form)."""
-    g = tr.BodyGeometry(**{**GEOMETRY.__dict__, "neck": np.array([0.0, 0.0, 0.224])})
+    g = dataclasses.replace(GEOMETRY, neck=np.array([0.0, 0.0, 0.224]))
     a = math.radians(angle_deg)
     for joint, expected in (
         ("trunk_flexion", [math.sin(a), 0.0, math.cos(a)]),
@@ -130,7 +131,7 @@ def test_bad_inputs() -> None:
     with pytest.raises(InputError, match=r"shape \(\.\.\., 15\)"):
         tr.forward_kinematics(GEOMETRY, np.zeros(4))
     with pytest.raises(InputError, match="thigh"):
-        tr.BodyGeometry(**{**GEOMETRY.__dict__, "thigh": -1.0})
+        dataclasses.replace(GEOMETRY, thigh=-1.0)
     with pytest.raises(InputError, match="unknown body point"):
         GEOMETRY.point_offset("elbow")
 

@@ -64,7 +64,7 @@ from ergotasks.exceptions import InputError, RecordingError
 from ergotasks.human import anthropometry as anthro
 from ergotasks.human.model import ArmGeometry, HumanModel
 from ergotasks.human.torso import TorsoFrame, torso_frame_from_shoulders
-from ergotasks.human.wholebody import TRUNK_ANGLES, body_angles, trunk_angle_gradients
+from ergotasks.human.wholebody import TRUNK_ANGLES, body_angles, cross, trunk_angle_gradients
 from ergotasks.io.recording import Recording
 from ergotasks.metrics.trunk_score import continuous_trunk_score
 
@@ -253,7 +253,14 @@ class BodyGeometry:
 
     def joints(self) -> tuple[Joint, ...]:
         """The body tree, parents before children (revolute joints in :data:`JOINT_NAMES`
-        order)."""
+        order); built once per geometry."""
+        cached = self.__dict__.get("_joints")
+        if cached is None:
+            cached = self._build_joints()
+            object.__setattr__(self, "_joints", cached)
+        return cached
+
+    def _build_joints(self) -> tuple[Joint, ...]:
         zero = np.zeros(3)
 
         def rev(name: str, parent: str, child: str, origin: np.ndarray = zero) -> Joint:
@@ -332,8 +339,15 @@ def _axis_rotation(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Rotations about the unit ``axis`` by q (...) [rad]: I + sin q K + (1 - cos q) K^2."""
     x, y, z = axis
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    if np.ndim(q) == 0:  # one posture: scalar trigonometry, no broadcasting
+        s, c = math.sin(float(q)), math.cos(float(q))
+        return _EYE3 + s * k + (1.0 - c) * (k @ k)
     s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
     return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
 
 
 class LinkPoses(NamedTuple):
@@ -393,31 +407,26 @@ def _points(geometry: BodyGeometry, poses: LinkPoses) -> dict[str, np.ndarray]:
     }
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (np.cross without its axis handling, for small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 def _jacobians(
     geometry: BodyGeometry,
     poses: LinkPoses,
     points: dict[str, np.ndarray],
     columns: tuple[str, ...],
     lead: tuple[int, ...],
+    names: tuple[str, ...] = POINT_NAMES,
 ) -> dict[str, np.ndarray]:
     joints = {j.child: j for j in geometry.joints()}
     index = {n: i for i, n in enumerate(columns)}
     out = {}
-    for p, link in POINT_LINKS.items():
+    for p in names:
+        link = POINT_LINKS[p]
         jac = np.zeros(lead + (3, len(columns)))
         node = link
         while node != BASE_LINK:
             j = joints[node]
             if j.axis is not None and j.name in index:
                 w = poses.rotation[j.parent] @ j.axis
-                jac[..., :, index[j.name]] = _cross(w, points[p] - poses.origin[j.child])
+                jac[..., :, index[j.name]] = cross(w, points[p] - poses.origin[j.child])
             node = j.parent
         out[p] = jac
     return out
@@ -441,6 +450,7 @@ def trunk_score(
     q: object,
     columns: tuple[str, ...] = JOINT_NAMES,
     margin_deg: float = 0.0,
+    poses: LinkPoses | None = None,
 ) -> BodyScore:
     """Continuous REBA trunk score (:func:`ergotasks.metrics.trunk_score.continuous_trunk_score`)
     of the body configuration q (..., :data:`NQ`) [rad], and its gradient (with respect to
@@ -451,11 +461,14 @@ def trunk_score(
     of :func:`forward_kinematics` (the base frame is z up); the gradient is the chain rule
     ``sum_angle ds/d angle sum_point (d angle / d point) J_point`` with
     :func:`ergotasks.human.wholebody.trunk_angle_gradients` and :func:`point_jacobians`.
+    ``poses``: :func:`link_poses` at q, when the caller has them.
     """
     qq = _check_q(q)
-    poses = link_poses(geometry, qq)
+    poses = link_poses(geometry, qq) if poses is None else poses
     points = _points(geometry, poses)
-    jac = _jacobians(geometry, poses, points, columns, qq.shape[:-1])
+    grads = trunk_angle_gradients(points)
+    needed = tuple({p for g in grads.values() for p in g})  # the points the angles use
+    jac = _jacobians(geometry, poses, points, columns, qq.shape[:-1], needed)
     angles = body_angles(points)
     rad = np.stack(
         [
@@ -465,7 +478,6 @@ def trunk_score(
         axis=-1,
     )
     score = continuous_trunk_score(rad[..., 0], rad[..., 1], rad[..., 2], margin_deg=margin_deg)
-    grads = trunk_angle_gradients(points)
     d_angles = np.stack(
         [
             sum(np.einsum("...i,...ij->...j", g, jac[p]) for p, g in grads[angle].items())

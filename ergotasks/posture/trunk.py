@@ -69,6 +69,7 @@ from ergotasks.human.trunk import (
     link_poses,
     trunk_score,
 )
+from ergotasks.human.wholebody import cross
 from ergotasks.metrics.ergonomics import arm_score, arm_score_and_gradient
 from ergotasks.metrics.manipulability import unit_direction
 from ergotasks.posture.problem import FEASIBILITY_TOL, LOWER, UPPER, PostureProblem, PostureResult
@@ -180,10 +181,13 @@ class TrunkBody:
             torso.to_world(self.arm_offset.origin), torso.rotation @ self.arm_offset.rotation
         )
 
-    def arm_rotation_and_axes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def arm_rotation_and_axes(
+        self, theta: np.ndarray, poses: Any = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """R_A (3, 3) of frame A in the base frame and the trunk joints' axes omega_k in the
-        base frame as columns (3, 3) (dR_A/dtheta_k = [omega_k]x R_A)."""
-        poses = link_poses(self.geometry, self.body_q(theta))
+        base frame as columns (3, 3) (dR_A/dtheta_k = [omega_k]x R_A); ``poses``: the
+        :func:`~ergotasks.human.trunk.link_poses` at theta, when the caller has them."""
+        poses = link_poses(self.geometry, self.body_q(theta)) if poses is None else poses
         axes = []
         for joint in self.geometry.joints():
             if joint.name in TRUNK_JOINTS:
@@ -270,10 +274,11 @@ class TrunkState:
         self.q = x
         self.theta = x[TRUNK_COLUMNS]
         self.arms = problem.arms.state(x[:8])
-        r_a, axes = problem.body.arm_rotation_and_axes(self.theta)
+        self._poses = link_poses(problem.body.geometry, problem.body.body_q(self.theta))
+        r_a, axes = problem.body.arm_rotation_and_axes(self.theta, self._poses)
         u_b = problem.load_direction_base
         self.load_direction = r_a.T @ u_b
-        self.load_derivatives = -r_a.T @ np.cross(axes.T, u_b).T
+        self.load_derivatives = -r_a.T @ cross(axes.T, u_b).T
         self._axes, self._r_a, self._u_b = axes, r_a, u_b
         self._body = problem.body
         self._margin = problem.trunk_margin_deg
@@ -291,9 +296,9 @@ class TrunkState:
             out = np.zeros((3, 3, 3))
             for k in range(3):
                 for m in range(3):
-                    v = np.cross(w[:, m], np.cross(w[:, k], u_b))
+                    v = cross(w[:, m], cross(w[:, k], u_b))
                     if m < k:
-                        v = v - np.cross(np.cross(w[:, m], w[:, k]), u_b)
+                        v = v - cross(cross(w[:, m], w[:, k]), u_b)
                     out[:, k, m] = r_a.T @ v
             self._u2 = out
         return self._u2
@@ -303,7 +308,7 @@ class TrunkState:
         """Continuous trunk score at theta (:func:`ergotasks.human.trunk.trunk_score`)."""
         if self._score is None:
             q = self._body.body_q(self.theta)
-            s = trunk_score(self._body.geometry, q, TRUNK_JOINTS, self._margin)
+            s = trunk_score(self._body.geometry, q, TRUNK_JOINTS, self._margin, self._poses)
             jac = np.asarray(s.angle_jacobian, dtype=float)
             curv = jac.T @ np.asarray(s.angle_hessian, dtype=float) @ jac
             self._score = TrunkScoreValue(
@@ -936,6 +941,35 @@ def _infeasibility(problem: TrunkPostureProblem) -> str | None:
     return infeasibility_message(problem)
 
 
+def arms_start(problem: TrunkPostureProblem) -> np.ndarray:
+    """x with the arms at the optimum of their own eq. 8 (the trunk fixed at theta_init,
+    :attr:`TrunkPostureProblem.arms`, SLSQP) and the trunk at theta_init; x_init when that
+    solve fails. Feasible: the band and the arm limits do not depend on the trunk."""
+    from ergotasks.posture.backends import optimize_posture
+
+    arms = optimize_posture(problem.arms, "reference")
+    q = arms.q_opt if arms.ok else problem.arms.q_init
+    return np.concatenate([q, problem.q_init[TRUNK_COLUMNS]])
+
+
+def reference_multistart(problem: TrunkPostureProblem, arms_optimum: bool = True) -> PostureResult:
+    """SLSQP (:func:`solve_reference`) from x_init and, with ``arms_optimum``, from
+    :func:`arms_start`; the lower-cost feasible result (its solve time the total).
+
+    From x_init alone SLSQP, which treats the scores' kinks as smooth, stalls in other local
+    minima on flexed frames (frame 960 of the shared full-body recording); the arms' own
+    optimum is a second start with the arm scores already low, on the same band."""
+    t0 = time.perf_counter()
+    results = [solve_reference(problem)]
+    if arms_optimum:
+        results.append(solve_reference(problem, x_start=arms_start(problem)))
+    ok = [r for r in results if r.ok]
+    best = min(ok, key=lambda r: r.cost_opt) if ok else results[0]
+    from dataclasses import replace
+
+    return replace(best, solve_time_s=time.perf_counter() - t0)
+
+
 #: Trust-region settings of the trunk problem's QP back ends.
 TRUNK_OPTIONS = TrustRegionOptions()
 
@@ -957,7 +991,7 @@ def solve_trunk(
     if backend not in BACKENDS:
         raise InputError(f"unknown posture back end {backend!r}; available: {', '.join(BACKENDS)}")
     if backend == "reference":
-        return solve_reference(problem)
+        return reference_multistart(problem, neutral_start)
     step = PlacoTrunkStep(problem) if backend == "placo" else MinkTrunkStep(problem)
     theta = problem.q_init[TRUNK_COLUMNS]
     starts = (
