@@ -436,17 +436,8 @@ def body_capsules(
     mid = np.asarray(torso.origin, dtype=float)
     hip = mid - (SHOULDER_HEIGHT_FRACTION - HIP_HEIGHT_FRACTION) * h * up
     chin = mid + (CHIN_HEIGHT_FRACTION - SHOULDER_HEIGHT_FRACTION) * h * up
-    out = {
-        "trunk": Capsule(mid - 0.5 * r["trunk"] * up, hip + 0.3 * r["trunk"] * up, r["trunk"]),
-        "shoulders": Capsule(arms["right"].shoulder, arms["left"].shoulder, r["shoulders"]),
-        "neck": Capsule(mid, chin, r["neck"]),
-        "head": Capsule(chin + r["head"] * up, chin + r["head"] * up, r["head"]),
-    }
-    for side in SIDES:
-        a = arms[side]
-        out[f"{side}_upper_arm"] = Capsule(a.shoulder, a.elbow, r["upper_arm"])
-        out[f"{side}_forearm"] = Capsule(a.elbow, a.wrist, r["forearm"])
-        out[f"{side}_hand"] = Capsule(a.wrist, a.wrist, r["hand"])
+    trunk = (mid - 0.5 * r["trunk"] * up, hip + 0.3 * r["trunk"] * up)
+    out = _upper_body(arms, trunk, (mid, chin), up, r)
     if floor_z is None or float(hip[2]) <= float(floor_z) + ANKLE_HEIGHT_FRACTION * h:
         return out
     ankle_z = float(floor_z) + ANKLE_HEIGHT_FRACTION * h
@@ -459,6 +450,27 @@ def body_capsules(
         ankle[2] = ankle_z
         knee = ankle + knee_ratio * (top - ankle)
         out |= _leg(side, top, knee, ankle, fwd, h, r)
+    return out
+
+
+def _upper_body(
+    arms: Mapping[str, SkeletonArm], trunk: tuple[np.ndarray, np.ndarray],
+    neck: tuple[np.ndarray, np.ndarray], head_axis: np.ndarray, radius: Mapping[str, float],
+) -> dict[str, Capsule]:  # fmt: skip
+    """Trunk and neck (start, end), the shoulder line, the head (a sphere one head radius
+    beyond the neck's end along ``head_axis``) and both arms."""
+    head = neck[1] + radius["head"] * head_axis
+    out = {
+        "trunk": Capsule(*trunk, radius["trunk"]),
+        "shoulders": Capsule(arms["right"].shoulder, arms["left"].shoulder, radius["shoulders"]),
+        "neck": Capsule(*neck, radius["neck"]),
+        "head": Capsule(head, head, radius["head"]),
+    }
+    for side in SIDES:
+        a = arms[side]
+        out[f"{side}_upper_arm"] = Capsule(a.shoulder, a.elbow, radius["upper_arm"])
+        out[f"{side}_forearm"] = Capsule(a.elbow, a.wrist, radius["forearm"])
+        out[f"{side}_hand"] = Capsule(a.wrist, a.wrist, radius["hand"])
     return out
 
 
@@ -526,17 +538,7 @@ def whole_body_capsules(
     across[2] = 0.0
     fwd = np.cross(across, [0.0, 0.0, 1.0])
     fwd = fwd / max(float(np.linalg.norm(fwd)), MIN_LENGTH)
-    out = {
-        "trunk": Capsule(p["spine"], mid, r["trunk"]),
-        "shoulders": Capsule(arms["right"].shoulder, arms["left"].shoulder, r["shoulders"]),
-        "neck": Capsule(p["neck"], chin, r["neck"]),
-        "head": Capsule(chin + r["head"] * n_unit, chin + r["head"] * n_unit, r["head"]),
-    }
-    for side in SIDES:
-        a = arms[side]
-        out[f"{side}_upper_arm"] = Capsule(a.shoulder, a.elbow, r["upper_arm"])
-        out[f"{side}_forearm"] = Capsule(a.elbow, a.wrist, r["forearm"])
-        out[f"{side}_hand"] = Capsule(a.wrist, a.wrist, r["hand"])
+    out = _upper_body(arms, (p["spine"], mid), (p["neck"], chin), n_unit, r)
     for side in SIDES:
         out |= _leg(side, *(p[f"{side}_{j}"] for j in ("hip", "knee", "ankle")), fwd, h, r)
     out["pelvis"] = Capsule(p["right_hip"], p["left_hip"], r["trunk"] * 0.8)
