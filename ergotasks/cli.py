@@ -269,6 +269,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{scenario.name}: worst-arm {erg['variant']} score {erg['initial']:.3f} -> "
         f"{erg['optimized']:.3f}; simulation: {report['simulation'].get('status')}"
     )
+    if "trunk" in report:  # optimization.trunk: the whole-body REBA
+        t = report["trunk"]
+        print(
+            f"{scenario.name}: REBA {t['reba_score_init']} -> {t['reba_score_opt']} (trunk "
+            f"{t['reba_init']['reba_trunk']} -> {t['reba_opt']['reba_trunk']}, neck "
+            f"{t['reba_init']['reba_neck']} -> {t['reba_opt']['reba_neck']})"
+        )
     for w in report["warnings"]:
         print(f"warning: {w}")
     print(f"wrote {out / 'report.json'} and plots in {out}")

@@ -491,12 +491,21 @@ TRUNK_SCENARIO = REPO / "scenarios" / "hrc_box_flexed_trunk.yaml"
 @pytest.fixture(scope="module")
 def trunk_run(tmp_path_factory) -> tuple[Path, dict]:
     """The shipped whole-body scenario, a short simulation, no muscles (needs no ../shared)."""
+    import contextlib
+    import io
+
     out = tmp_path_factory.mktemp("trunk")
-    code = main(
-        ["run", str(TRUNK_SCENARIO), "--out", str(out), "--no-muscles", "--duration", "1.5"]
-    )
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(
+            ["run", str(TRUNK_SCENARIO), "--out", str(out), "--no-muscles", "--duration", "1.5"]
+        )
     assert code == 0
-    return out, json.loads((out / "report.json").read_text())
+    report = json.loads((out / "report.json").read_text())
+    t = report["trunk"]
+    line = f"hrc_box_flexed_trunk: REBA {t['reba_score_init']} -> {t['reba_score_opt']} (trunk "
+    assert line in printed.getvalue()
+    return out, report
 
 
 def test_trunk_run_reports_the_whole_body(trunk_run) -> None:
