@@ -1,5 +1,5 @@
 # Whole body: the 3 kg box of the default scenario held by a 1.74 m subject bent over it, the
-# trunk flexed 50 deg at the lumbar joint (REBA trunk flexion about 27 deg, pelvis to neck)
+# trunk flexed 50 deg at the lumbar joint (REBA trunk flexion 25 deg, pelvis to neck)
 # and side-bent 8 deg, the knees flexed 35 deg. optimization.trunk makes the trunk joints
 # variables of the posture optimisation with the arms (ergotasks.posture.trunk): the optimum
 # straightens the back as well as moving the arms, report.json gives the full REBA score
