@@ -13,24 +13,11 @@ from ergotasks.exceptions import InputError
 from ergotasks.human import trunk as tr
 from ergotasks.human.torso import TorsoFrame
 from ergotasks.posture import trunk as pt
-from ergotasks.posture.problem import PostureProblem
+from ergotasks.posture.problem import PostureProblem, PostureResult
 from ergotasks.tasks.trunk import TRUNK_COLUMNS, TrunkManipulabilityTask, TrunkScoreTask
-from tests.conftest import DEMO_CSV, SHARED, require_shared
+from tests.conftest import BODY_GEOMETRY, DEMO_CSV, FULLBODY_CSV, require_shared
 
-FULLBODY_CSV = SHARED / "data" / "cocarry_demo_subject1_fullbody.csv"
-
-GEOMETRY = tr.BodyGeometry(
-    lumbar=np.array([0.01, 0.0, 0.236]),
-    left_hip=np.array([0.0, 0.085, -0.01]),
-    right_hip=np.array([0.005, -0.084, -0.01]),
-    left_shoulder=np.array([-0.024, 0.183, 0.2435]),
-    right_shoulder=np.array([-0.02, -0.18, 0.25]),
-    neck=np.array([0.0, 0.003, 0.224]),
-    head_length=0.18,
-    thigh=0.4215,
-    shank=0.4099,
-    body_mass=74.0,
-)
+GEOMETRY = BODY_GEOMETRY
 Q_ARMS = np.array([0.5, 0.3, 0.2, -1.1, 0.6, 0.25, -0.1, -1.2])
 
 
@@ -87,17 +74,26 @@ def test_manipulability_jacobian_matches_finite_differences(theta_deg, load) -> 
 
 
 @pytest.mark.parametrize("theta_deg", POSTURES)
-def test_load_direction_derivative_matches_finite_differences(theta_deg) -> None:
+@pytest.mark.parametrize(
+    ("value", "derivative", "atol"),
+    [
+        ("load_direction", "load_derivatives", 1e-8),
+        ("load_derivatives", "load_second_derivatives", 1e-7),
+    ],
+)
+def test_load_direction_derivatives_match_finite_differences(
+    theta_deg, value: str, derivative: str, atol: float
+) -> None:
     p = make_problem(theta_deg, (0.3, -0.5, 0.8))
     x = p.q_init
 
-    def u(theta):
+    def at(theta):
         y = x.copy()
         y[TRUNK_COLUMNS] = theta
-        return pt.TrunkState(p, y).load_direction
+        return getattr(pt.TrunkState(p, y), value)
 
-    numeric = _fd(u, x[TRUNK_COLUMNS])
-    np.testing.assert_allclose(p.state(x).load_derivatives, numeric, atol=1e-8)
+    numeric = _fd(at, x[TRUNK_COLUMNS])
+    np.testing.assert_allclose(getattr(p.state(x), derivative), numeric, atol=atol)
 
 
 @pytest.mark.parametrize("theta_deg", [(36.0, 14.0, 4.0), (-12.0, -17.0, 13.0), (45.0, 3.0, -16.0)])
@@ -316,20 +312,6 @@ def test_frame_960_wrists_follow_the_trunk(frame_960) -> None:
 
 
 @pytest.mark.parametrize("theta_deg", POSTURES)
-def test_load_second_derivatives_match_finite_differences(theta_deg) -> None:
-    p = make_problem(theta_deg, (0.3, -0.5, 0.8))
-    x = p.q_init
-
-    def du(theta):
-        y = x.copy()
-        y[TRUNK_COLUMNS] = theta
-        return pt.TrunkState(p, y).load_derivatives
-
-    numeric = _fd(du, x[TRUNK_COLUMNS])
-    np.testing.assert_allclose(p.state(x).load_second_derivatives, numeric, atol=1e-7)
-
-
-@pytest.mark.parametrize("theta_deg", POSTURES)
 @pytest.mark.parametrize("load", [(0.0, 0.0, 1.0), (0.3, -0.5, 0.8)])
 def test_manipulability_hessians_match_finite_differences(theta_deg, load) -> None:
     p = make_problem(theta_deg, load)
@@ -339,3 +321,106 @@ def test_manipulability_hessians_match_finite_differences(theta_deg, load) -> No
     numeric = _fd(lambda y: task.compute_jacobian(pt.TrunkState(p, y)), x)  # (2, 11, 11)
     np.testing.assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(analytic, analytic.transpose(0, 2, 1), atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- the neck
+
+
+def _neck_problem(neck_deg: tuple[float, float], theta_deg=(36.0, 11.0, 4.0)):
+    """The synthetic frame of make_problem with the recorded neck at ``neck_deg``."""
+    p = make_problem(theta_deg)
+    q = p.body.q_body.copy()
+    q[[tr.JOINT_NAMES.index(n) for n in ("neck_flexion", "neck_lateral_bending")]] = np.radians(
+        neck_deg
+    )
+    body = pt.TrunkBody(p.body.geometry, q, p.body.base, p.body.arm_offset)
+    return pt.TrunkPostureProblem(p.arms, body, p.load_direction_world)
+
+
+def _head_angles(points: dict) -> np.ndarray:
+    """The head axis' REBA angles (neck + trunk) [deg] of a whole body's points."""
+    from ergotasks.human.wholebody import body_angles
+
+    a = body_angles(points)
+    return np.array([a.trunk_flexion + a.neck_flexion, a.trunk_side_bending + a.neck_side_bending])
+
+
+@pytest.mark.parametrize("neck_deg", [(0.0, 0.0), (-10.0, -3.0)])
+def test_the_reposed_neck_at_the_recorded_trunk_is_the_recording_s(neck_deg) -> None:
+    p = _neck_problem(neck_deg)
+    r0 = pt.whole_body_reba(p, p.q_init)  # inside the band (1 deg margin): nothing to do
+    assert -4.0 < r0["neck_flexion_deg"] < 19.0 and r0["reba_neck"] == 1
+    np.testing.assert_allclose(p.neck(p.q_init, optimised=True), np.radians(neck_deg), atol=1e-9)
+
+
+@pytest.mark.parametrize("neck_deg", [(0.0, 0.0), (-30.0, 0.0), (30.0, -20.0), (-10.0, 15.0)])
+@pytest.mark.parametrize("dtheta_deg", [(-30.0, -10.0, -4.0), (-20.0, 0.0, 0.0), (0.0, 0.0, 0.0)])
+def test_the_reposed_neck_keeps_the_head_in_the_reba_band(neck_deg, dtheta_deg) -> None:
+    from ergotasks.human.wholebody import NECK_EXTENSION_TOLERANCE_DEG as TOL
+
+    p = _neck_problem(neck_deg)
+    x = p.q_init.copy()
+    x[TRUNK_COLUMNS] += np.radians(dtheta_deg)
+    r0, r1 = pt.whole_body_reba(p, p.q_init), pt.whole_body_reba(p, x, optimised=True)
+    assert r1["reba_neck"] == 1 and r1["reba_neck"] <= r0["reba_neck"]
+    assert -TOL + 1.0 - 1e-9 <= r1["neck_flexion_deg"] <= 19.0 + 1e-9
+    # the head keeps its world orientation unless the band stops it
+    want = _head_angles(p.body_points(p.q_init, False))
+    got = _head_angles(p.body_points(x, True))
+    trunk = np.array([r1["trunk_flexion_deg"], r1["trunk_side_bending_deg"]])
+    inside = (want - trunk >= [-TOL + 1.0, -9.0]) & (want - trunk <= [19.0, 9.0])
+    np.testing.assert_allclose(got[inside], want[inside], atol=1e-9)
+    # the neck does not move anything the cost sees
+    pts0, pts1 = p.body.points_world(x[TRUNK_COLUMNS]), p.body_points(x, True)
+    for name in ("pelvis", "spine", "neck", "left_shoulder", "left_knee"):
+        np.testing.assert_allclose(pts1[name], pts0[name], atol=1e-12)
+
+
+def test_posture_json_gives_both_necks(solved) -> None:
+    data = pt.trunk_result_dict(solved["placo"])
+    assert data["q_init"]["neck"] == {"flexion": 0.0, "lateral_bending": 0.0}
+    neck = data["q_opt"]["neck"]
+    assert set(neck) == {"flexion", "lateral_bending"}
+    assert data["reba_opt"]["reba_neck"] <= data["reba_init"]["reba_neck"]
+
+
+# ----------------------------------------------------------------------------- SLSQP starts
+
+
+def test_the_arms_start_is_feasible_and_no_worse_for_the_arms() -> None:
+    p = make_problem()
+    x = pt.arms_start(p)
+    np.testing.assert_array_equal(x[TRUNK_COLUMNS], p.q_init[TRUNK_COLUMNS])
+    assert p.is_feasible(x, 1e-7)
+    assert p.arms.cost(x[:8]) <= p.arms.cost(p.q_init[:8])
+
+
+def test_reference_multistart_keeps_the_lower_cost_start(monkeypatch) -> None:
+    """The selection, without running SLSQP (its path depends on the BLAS and the CPU):
+    stand-in results at x_init and at a straightened trunk."""
+    p = make_problem()
+    upright = p.q_init.copy()
+    upright[TRUNK_COLUMNS] = 0.0
+    assert p.cost(upright) < p.cost(p.q_init)
+    seen = []
+
+    def fake(problem, max_iterations=500, tol=1e-12, x_start=None):
+        seen.append(x_start)
+        x, status = (p.q_init, "converged") if x_start is None else (upright, "max_iterations")
+        return PostureResult(problem, x, status, "stand-in", 3, 0.0, "reference")
+
+    monkeypatch.setattr(pt, "solve_reference", fake)
+    monkeypatch.setattr(pt, "arms_start", lambda problem: upright)
+    res = pt.reference_multistart(p)
+    assert len(seen) == 2 and seen[0] is None and seen[1] is upright
+    np.testing.assert_array_equal(res.q_opt, upright)
+    assert pt.reference_multistart(p, arms_optimum=False).q_opt is p.q_init
+    # a failed start is never chosen, however low its cost
+    monkeypatch.setattr(
+        pt, "solve_reference",
+        lambda problem, x_start=None, **kw: PostureResult(
+            problem, p.q_init if x_start is None else upright,
+            "converged" if x_start is None else "solver_failure", "", 1, 0.0, "reference",
+        ),
+    )  # fmt: skip
+    np.testing.assert_array_equal(pt.reference_multistart(p).q_opt, p.q_init)

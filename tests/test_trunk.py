@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,24 +13,9 @@ from ergotasks.human import trunk as tr
 from ergotasks.human import wholebody as wb
 from ergotasks.io.recording import read_csv
 from ergotasks.io.synthetic import synthetic_cocarry
-from tests.conftest import SHARED, require_shared
+from tests.conftest import BODY_GEOMETRY, FULLBODY_CSV, require_shared
 
-FULLBODY_CSV = SHARED / "data" / "cocarry_demo_subject1_fullbody.csv"
-
-# A geometry close to the recording's skeleton, with an asymmetric twist so that no
-# coordinate is special.
-GEOMETRY = tr.BodyGeometry(
-    lumbar=np.array([0.01, 0.0, 0.236]),
-    left_hip=np.array([0.0, 0.085, -0.01]),
-    right_hip=np.array([0.005, -0.084, -0.01]),
-    left_shoulder=np.array([-0.024, 0.183, 0.2435]),
-    right_shoulder=np.array([-0.02, -0.18, 0.25]),
-    neck=np.array([0.0, 0.003, 0.224]),
-    head_length=0.18,
-    thigh=0.4215,
-    shank=0.4099,
-    body_mass=74.0,
-)
+GEOMETRY = BODY_GEOMETRY
 
 
 def random_q(n: int, seed: int) -> np.ndarray:
@@ -60,7 +46,7 @@ def test_zero_configuration_places_the_points_at_their_offsets() -> None:
 def test_each_trunk_joint_rotates_about_its_axis(angle_deg: float) -> None:
     """Pure flexion tilts the lumbar-to-neck axis forward by the angle, pure lateral bending
     to the left, pure axial rotation turns the shoulder line to the left (closed form)."""
-    g = tr.BodyGeometry(**{**GEOMETRY.__dict__, "neck": np.array([0.0, 0.0, 0.224])})
+    g = dataclasses.replace(GEOMETRY, neck=np.array([0.0, 0.0, 0.224]))
     a = math.radians(angle_deg)
     for joint, expected in (
         ("trunk_flexion", [math.sin(a), 0.0, math.cos(a)]),
@@ -145,7 +131,7 @@ def test_bad_inputs() -> None:
     with pytest.raises(InputError, match=r"shape \(\.\.\., 15\)"):
         tr.forward_kinematics(GEOMETRY, np.zeros(4))
     with pytest.raises(InputError, match="thigh"):
-        tr.BodyGeometry(**{**GEOMETRY.__dict__, "thigh": -1.0})
+        dataclasses.replace(GEOMETRY, thigh=-1.0)
     with pytest.raises(InputError, match="unknown body point"):
         GEOMETRY.point_offset("elbow")
 

@@ -64,7 +64,7 @@ from ergotasks.exceptions import InputError, RecordingError
 from ergotasks.human import anthropometry as anthro
 from ergotasks.human.model import ArmGeometry, HumanModel
 from ergotasks.human.torso import TorsoFrame, torso_frame_from_shoulders
-from ergotasks.human.wholebody import TRUNK_ANGLES, body_angles, trunk_angle_gradients
+from ergotasks.human.wholebody import TRUNK_ANGLES, body_angles, cross, trunk_angle_gradients
 from ergotasks.io.recording import Recording
 from ergotasks.metrics.trunk_score import continuous_trunk_score
 
@@ -73,6 +73,19 @@ BASE_LINK = "base"
 TORSO_LINK = "torso"
 
 _X, _Y, _Z = np.eye(3)
+
+#: Heights above the floor and breadths as fractions of body height H, Drillis and Contini
+#: (1966) in D. A. Winter, *Biomechanics and Motor Control of Human Movement*, 4th ed.,
+#: Fig. 4.1: shoulder (acromion) 0.818 H, chin 0.870 H, hip (greater trochanter) 0.530 H,
+#: knee 0.285 H, ankle 0.039 H, hip breadth 0.191 H, foot length 0.152 H (the shoulder
+#: breadth, 0.259 H, is :data:`ergotasks.human.anthropometry.SHOULDER_WIDTH_FRACTION`).
+SHOULDER_HEIGHT_FRACTION = 0.818
+CHIN_HEIGHT_FRACTION = 0.870
+FOOT_LENGTH_FRACTION = 0.152
+HIP_HEIGHT_FRACTION = 0.530
+KNEE_HEIGHT_FRACTION = 0.285
+ANKLE_HEIGHT_FRACTION = 0.039
+HIP_BREADTH_FRACTION = 0.191
 
 
 def _deg(lo: float, hi: float) -> tuple[float, float]:
@@ -209,9 +222,45 @@ class BodyGeometry:
             source=f"body {self.source}",
         )
 
+    @classmethod
+    def from_height(cls, height: float, body_mass: float = 70.0) -> BodyGeometry:
+        """A body of height H [m] from the fractions above (:data:`SHOULDER_HEIGHT_FRACTION`
+        ...): thigh (0.530 - 0.285) H, shank (0.285 - 0.039) H, so the straight legs put the
+        ankles 0.039 H above the floor; shoulders 0.259 H apart at 0.818 H; head_top at H,
+        the neck joint at shoulder height (head length 0.182 H). Two ergotasks choices, both
+        inside the ranges of the shared full-body recording's fit: the hip centres a quarter
+        of the hip breadth either side of the pelvis centre (0.048 H), the lumbar joint
+        midway between hip and shoulder heights (0.144 H above the hips)."""
+        h = float(height)
+        if not (math.isfinite(h) and 0.5 <= h <= 2.5):
+            raise InputError(f"body height must be in [0.5, 2.5] m, got {height!r}")
+        trunk = 0.5 * (SHOULDER_HEIGHT_FRACTION - HIP_HEIGHT_FRACTION) * h
+        hip = 0.25 * HIP_BREADTH_FRACTION * h
+        half = 0.5 * anthro.SHOULDER_WIDTH_FRACTION * h
+        return cls(
+            lumbar=np.array([0.0, 0.0, trunk]),
+            left_hip=np.array([0.0, hip, 0.0]),
+            right_hip=np.array([0.0, -hip, 0.0]),
+            left_shoulder=np.array([0.0, half, trunk]),
+            right_shoulder=np.array([0.0, -half, trunk]),
+            neck=np.array([0.0, 0.0, trunk]),
+            head_length=(1.0 - SHOULDER_HEIGHT_FRACTION) * h,
+            thigh=(HIP_HEIGHT_FRACTION - KNEE_HEIGHT_FRACTION) * h,
+            shank=(KNEE_HEIGHT_FRACTION - ANKLE_HEIGHT_FRACTION) * h,
+            body_mass=float(body_mass),
+            source=f"height {h:.3f} m",
+        )
+
     def joints(self) -> tuple[Joint, ...]:
         """The body tree, parents before children (revolute joints in :data:`JOINT_NAMES`
-        order)."""
+        order); built once per geometry."""
+        cached = self.__dict__.get("_joints")
+        if cached is None:
+            cached = self._build_joints()
+            object.__setattr__(self, "_joints", cached)
+        return cached
+
+    def _build_joints(self) -> tuple[Joint, ...]:
         zero = np.zeros(3)
 
         def rev(name: str, parent: str, child: str, origin: np.ndarray = zero) -> Joint:
@@ -290,8 +339,15 @@ def _axis_rotation(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Rotations about the unit ``axis`` by q (...) [rad]: I + sin q K + (1 - cos q) K^2."""
     x, y, z = axis
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    if np.ndim(q) == 0:  # one posture: scalar trigonometry, no broadcasting
+        s, c = math.sin(float(q)), math.cos(float(q))
+        return _EYE3 + s * k + (1.0 - c) * (k @ k)
     s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
     return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
 
 
 class LinkPoses(NamedTuple):
@@ -351,31 +407,26 @@ def _points(geometry: BodyGeometry, poses: LinkPoses) -> dict[str, np.ndarray]:
     }
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (np.cross without its axis handling, for small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 def _jacobians(
     geometry: BodyGeometry,
     poses: LinkPoses,
     points: dict[str, np.ndarray],
     columns: tuple[str, ...],
     lead: tuple[int, ...],
+    names: tuple[str, ...] = POINT_NAMES,
 ) -> dict[str, np.ndarray]:
     joints = {j.child: j for j in geometry.joints()}
     index = {n: i for i, n in enumerate(columns)}
     out = {}
-    for p, link in POINT_LINKS.items():
+    for p in names:
+        link = POINT_LINKS[p]
         jac = np.zeros(lead + (3, len(columns)))
         node = link
         while node != BASE_LINK:
             j = joints[node]
             if j.axis is not None and j.name in index:
                 w = poses.rotation[j.parent] @ j.axis
-                jac[..., :, index[j.name]] = _cross(w, points[p] - poses.origin[j.child])
+                jac[..., :, index[j.name]] = cross(w, points[p] - poses.origin[j.child])
             node = j.parent
         out[p] = jac
     return out
@@ -399,6 +450,7 @@ def trunk_score(
     q: object,
     columns: tuple[str, ...] = JOINT_NAMES,
     margin_deg: float = 0.0,
+    poses: LinkPoses | None = None,
 ) -> BodyScore:
     """Continuous REBA trunk score (:func:`ergotasks.metrics.trunk_score.continuous_trunk_score`)
     of the body configuration q (..., :data:`NQ`) [rad], and its gradient (with respect to
@@ -409,11 +461,14 @@ def trunk_score(
     of :func:`forward_kinematics` (the base frame is z up); the gradient is the chain rule
     ``sum_angle ds/d angle sum_point (d angle / d point) J_point`` with
     :func:`ergotasks.human.wholebody.trunk_angle_gradients` and :func:`point_jacobians`.
+    ``poses``: :func:`link_poses` at q, when the caller has them.
     """
     qq = _check_q(q)
-    poses = link_poses(geometry, qq)
+    poses = link_poses(geometry, qq) if poses is None else poses
     points = _points(geometry, poses)
-    jac = _jacobians(geometry, poses, points, columns, qq.shape[:-1])
+    grads = trunk_angle_gradients(points)
+    needed = tuple({p for g in grads.values() for p in g})  # the points the angles use
+    jac = _jacobians(geometry, poses, points, columns, qq.shape[:-1], needed)
     angles = body_angles(points)
     rad = np.stack(
         [
@@ -423,7 +478,6 @@ def trunk_score(
         axis=-1,
     )
     score = continuous_trunk_score(rad[..., 0], rad[..., 1], rad[..., 2], margin_deg=margin_deg)
-    grads = trunk_angle_gradients(points)
     d_angles = np.stack(
         [
             sum(np.einsum("...i,...ij->...j", g, jac[p]) for p, g in grads[angle].items())

@@ -21,6 +21,16 @@ direction does: u_A(theta) = R_A(theta)^T u_B with u_B the world load direction 
 pelvis (base) frame, du_A/dtheta_k = -R_A^T (omega_k x u_B), omega_k the axis of trunk joint
 k in the base frame (:class:`~ergotasks.tasks.trunk.TrunkManipulabilityTask`).
 
+The neck. No term of the cost depends on the neck angles (the arms hang from the thorax,
+the trunk axis ends at the neck joint), so they are not variables of the QP: the optimised
+posture's neck is chosen after the solve, in closed form (:meth:`TrunkBody.reposed_neck`):
+the head keeps its orientation in the world (the person keeps looking where they looked),
+clipped into the REBA neck band relative to the new trunk (1 deg inside its edges, the trunk
+score's margin). So ``reba_neck`` of the optimum is 1 unless the neck's joint limits bind, and
+never above the recording's: with the neck fixed to the thorax, straightening the trunk
+turned the head with it and raised the neck score on 5 of 6 flexed frames of the shared
+full-body recording (extension relative to the straightened trunk).
+
 Back ends (:func:`solve_trunk`). placo and mink iterate the trust-region loop of
 :mod:`ergotasks.posture.trust_region` on one QP per step (:func:`trunk_qp`: the tasks'
 Gauss-Newton terms, the worst-arm epigraph with one plane per smooth piece of each arm's
@@ -59,10 +69,12 @@ from ergotasks.human.trunk import (
     link_poses,
     trunk_score,
 )
+from ergotasks.human.wholebody import cross
 from ergotasks.metrics.ergonomics import arm_score, arm_score_and_gradient
 from ergotasks.metrics.manipulability import unit_direction
 from ergotasks.posture.problem import FEASIBILITY_TOL, LOWER, UPPER, PostureProblem, PostureResult
 from ergotasks.posture.stationarity import DEFAULT_SCALE, Stationarity
+from ergotasks.posture.summary import posture_summary
 from ergotasks.posture.trust_region import TrustRegionOptions, default_starts, multistart_solve
 from ergotasks.tasks.base import check_weight
 from ergotasks.tasks.trunk import (
@@ -77,6 +89,7 @@ from ergotasks.tasks.trunk import (
 )
 
 _TRUNK_INDEX = [BODY_JOINTS.index(n) for n in TRUNK_JOINTS]
+_NECK_INDEX = [BODY_JOINTS.index(n) for n in ("neck_flexion", "neck_lateral_bending")]
 TRUNK_LOWER = BODY_LIMITS[_TRUNK_INDEX, 0].copy()
 TRUNK_UPPER = BODY_LIMITS[_TRUNK_INDEX, 1].copy()
 TRUNK_DEFAULTS = {
@@ -117,15 +130,32 @@ class TrunkBody:
         """The body of frame ``frame`` of ``fit``, with the arm frame ``arm_frame`` (world,
         that frame's IK torso frame) fixed on its thorax."""
         k = int(frame)
-        q = np.asarray(fit.q[k], dtype=float).copy()
         base = TorsoFrame(np.asarray(fit.base.origin[k]), np.asarray(fit.base.rotation[k]))
-        body = cls(fit.geometry, q, base, TorsoFrame(np.zeros(3), np.eye(3)))
+        return cls.with_arm_frame(fit.geometry, fit.q[k], base, arm_frame)
+
+    @classmethod
+    def with_arm_frame(
+        cls, geometry: BodyGeometry, q_body: np.ndarray, base: TorsoFrame, arm_frame: TorsoFrame
+    ) -> TrunkBody:
+        """The body at ``q_body`` on the pelvis frame ``base`` (world), with the arm frame
+        ``arm_frame`` (world, at q_body) fixed on its thorax."""
+        q = np.asarray(q_body, dtype=float).copy()
+        body = cls(geometry, q, base, TorsoFrame(np.zeros(3), np.eye(3)))
         torso = body.torso_world(body.theta_init)
         offset = TorsoFrame(
             torso.to_torso(np.asarray(arm_frame.origin)),
             torso.rotation.T @ np.asarray(arm_frame.rotation),
         )
-        return cls(fit.geometry, q, base, offset)
+        return cls(geometry, q, base, offset)
+
+    def moved(self, frame: TorsoFrame) -> TrunkBody:
+        """The same body in another world: ``p_new = frame.to_world(p)`` (a rigid map, e.g.
+        capture to scene frame); the arm frame moves with it."""
+        origin = frame.to_world(np.asarray(self.base.origin))
+        return TrunkBody(
+            self.geometry, self.q_body, TorsoFrame(origin, frame.rotation @ self.base.rotation),
+            self.arm_offset,
+        )  # fmt: skip
 
     @property
     def theta_init(self) -> np.ndarray:
@@ -151,21 +181,69 @@ class TrunkBody:
             torso.to_world(self.arm_offset.origin), torso.rotation @ self.arm_offset.rotation
         )
 
-    def arm_rotation_and_axes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def arm_rotation_and_axes(
+        self, theta: np.ndarray, poses: Any = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """R_A (3, 3) of frame A in the base frame and the trunk joints' axes omega_k in the
-        base frame as columns (3, 3) (dR_A/dtheta_k = [omega_k]x R_A)."""
-        poses = link_poses(self.geometry, self.body_q(theta))
+        base frame as columns (3, 3) (dR_A/dtheta_k = [omega_k]x R_A); ``poses``: the
+        :func:`~ergotasks.human.trunk.link_poses` at theta, when the caller has them."""
+        poses = link_poses(self.geometry, self.body_q(theta)) if poses is None else poses
         axes = []
         for joint in self.geometry.joints():
             if joint.name in TRUNK_JOINTS:
                 axes.append(poses.rotation[joint.parent] @ joint.axis)
         return poses.rotation[TORSO_LINK] @ self.arm_offset.rotation, np.stack(axes, axis=1)
 
-    def points_world(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+    def points_world(
+        self, theta: np.ndarray, neck: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """Every whole-body point (:data:`ergotasks.human.trunk.POINT_NAMES`) in the world [m]
-        with the trunk at theta (the recording's pelvis, legs and neck angles)."""
-        pts = forward_kinematics(self.geometry, self.body_q(theta))
+        with the trunk at theta and the neck at ``neck`` (flexion, lateral bending) [rad]
+        (None: the recording's; the pelvis and legs are always the recording's)."""
+        q = self.body_q(theta)
+        if neck is not None:
+            q[_NECK_INDEX] = neck
+        pts = forward_kinematics(self.geometry, q)
         return {k: self.base.to_world(v) for k, v in pts.items()}
+
+    def reposed_neck(self, theta: np.ndarray, margin_deg: float = 1.0) -> np.ndarray:
+        """The neck (flexion, lateral bending) (2,) [rad] of the optimised posture at trunk
+        theta: the head keeps its orientation in the world as far as the REBA neck band
+        allows (module docstring, "The neck"). With H the head axis' REBA angles in the
+        pelvis frame (atan2(n.x, n.z), atan2(n.y, n.z)) and T the trunk's at theta, the neck's
+        REBA angles are ``clip(H_init - T, band)``, band [-5 + m, 20 - m] deg of flexion
+        (:data:`ergotasks.human.wholebody.NECK_EXTENSION_TOLERANCE_DEG`, the 20 deg of
+        :func:`ergotasks.metrics.reba.neck_score`) and |side bending| <= 10 - m deg, m the
+        margin; the head axis ``(tan(T_f + N_f), tan(T_s + N_s), 1)`` (pelvis frame) then
+        gives the joint angles as :func:`ergotasks.human.trunk.fit_recording` does, clipped
+        to the neck's joint limits."""
+        from ergotasks.human.torso import torso_frame_from_shoulders
+        from ergotasks.human.wholebody import (
+            NECK_EXTENSION_TOLERANCE_DEG,
+            NECK_SIDE_BENDING_THRESHOLD_DEG,
+            body_angles,
+        )
+
+        m = float(margin_deg)
+        a0 = body_angles(forward_kinematics(self.geometry, self.q_body))
+        head = (a0.trunk_flexion + a0.neck_flexion, a0.trunk_side_bending + a0.neck_side_bending)
+        q = self.body_q(theta)
+        poses = link_poses(self.geometry, q)
+        pts = forward_kinematics(self.geometry, q)
+        a = body_angles(pts)
+        flex = np.clip(head[0] - a.trunk_flexion, -NECK_EXTENSION_TOLERANCE_DEG + m, 20.0 - m)
+        side_lim = NECK_SIDE_BENDING_THRESHOLD_DEG - m
+        side = np.clip(head[1] - a.trunk_side_bending, -side_lim, side_lim)
+        n = np.array(
+            [math.tan(math.radians(a.trunk_flexion + flex)),
+             math.tan(math.radians(a.trunk_side_bending + side)), 1.0]
+        )  # fmt: skip
+        pelvis, _ = torso_frame_from_shoulders(pts["left_hip"], pts["right_hip"])
+        n_local = poses.rotation["thorax"].T @ pelvis.rotation @ (n / np.linalg.norm(n))
+        out = np.array(
+            [math.atan2(n_local[0], n_local[2]), math.asin(float(np.clip(n_local[1], -1, 1)))]
+        )
+        return np.clip(out, BODY_LIMITS[_NECK_INDEX, 0], BODY_LIMITS[_NECK_INDEX, 1])
 
 
 class TrunkScoreValue(NamedTuple):
@@ -196,10 +274,11 @@ class TrunkState:
         self.q = x
         self.theta = x[TRUNK_COLUMNS]
         self.arms = problem.arms.state(x[:8])
-        r_a, axes = problem.body.arm_rotation_and_axes(self.theta)
+        self._poses = link_poses(problem.body.geometry, problem.body.body_q(self.theta))
+        r_a, axes = problem.body.arm_rotation_and_axes(self.theta, self._poses)
         u_b = problem.load_direction_base
         self.load_direction = r_a.T @ u_b
-        self.load_derivatives = -r_a.T @ np.cross(axes.T, u_b).T
+        self.load_derivatives = -r_a.T @ cross(axes.T, u_b).T
         self._axes, self._r_a, self._u_b = axes, r_a, u_b
         self._body = problem.body
         self._margin = problem.trunk_margin_deg
@@ -217,9 +296,9 @@ class TrunkState:
             out = np.zeros((3, 3, 3))
             for k in range(3):
                 for m in range(3):
-                    v = np.cross(w[:, m], np.cross(w[:, k], u_b))
+                    v = cross(w[:, m], cross(w[:, k], u_b))
                     if m < k:
-                        v = v - np.cross(np.cross(w[:, m], w[:, k]), u_b)
+                        v = v - cross(cross(w[:, m], w[:, k]), u_b)
                     out[:, k, m] = r_a.T @ v
             self._u2 = out
         return self._u2
@@ -229,7 +308,7 @@ class TrunkState:
         """Continuous trunk score at theta (:func:`ergotasks.human.trunk.trunk_score`)."""
         if self._score is None:
             q = self._body.body_q(self.theta)
-            s = trunk_score(self._body.geometry, q, TRUNK_JOINTS, self._margin)
+            s = trunk_score(self._body.geometry, q, TRUNK_JOINTS, self._margin, self._poses)
             jac = np.asarray(s.angle_jacobian, dtype=float)
             curv = jac.T @ np.asarray(s.angle_hessian, dtype=float) @ jac
             self._score = TrunkScoreValue(
@@ -423,6 +502,21 @@ class TrunkPostureProblem:
 
     def is_feasible(self, x: np.ndarray, tol: float = FEASIBILITY_TOL) -> bool:
         return self.limit_violation(x) <= tol and self.constraint_violation(x) <= tol
+
+    # ----------------------------------------------------------------- the whole body
+    def neck(self, x: np.ndarray, optimised: bool) -> np.ndarray:
+        """The neck (flexion, lateral bending) (2,) [rad] of posture x: the recording's, or
+        for an ``optimised`` posture :meth:`TrunkBody.reposed_neck` (module docstring)."""
+        if not optimised:
+            return self.body.q_body[_NECK_INDEX].copy()
+        theta = np.asarray(x, dtype=float)[TRUNK_COLUMNS]
+        return self.body.reposed_neck(theta, self.trunk_margin_deg)
+
+    def body_points(self, x: np.ndarray, optimised: bool) -> dict[str, np.ndarray]:
+        """The whole body of posture x in the world [m] (:meth:`TrunkBody.points_world`, the
+        neck of :meth:`neck`)."""
+        theta = np.asarray(x, dtype=float)[TRUNK_COLUMNS]
+        return self.body.points_world(theta, self.neck(x, optimised))
 
 
 # --------------------------------------------------------------------------- the QP of a step
@@ -847,6 +941,35 @@ def _infeasibility(problem: TrunkPostureProblem) -> str | None:
     return infeasibility_message(problem)
 
 
+def arms_start(problem: TrunkPostureProblem) -> np.ndarray:
+    """x with the arms at the optimum of their own eq. 8 (the trunk fixed at theta_init,
+    :attr:`TrunkPostureProblem.arms`, SLSQP) and the trunk at theta_init; x_init when that
+    solve fails. Feasible: the band and the arm limits do not depend on the trunk."""
+    from ergotasks.posture.backends import optimize_posture
+
+    arms = optimize_posture(problem.arms, "reference")
+    q = arms.q_opt if arms.ok else problem.arms.q_init
+    return np.concatenate([q, problem.q_init[TRUNK_COLUMNS]])
+
+
+def reference_multistart(problem: TrunkPostureProblem, arms_optimum: bool = True) -> PostureResult:
+    """SLSQP (:func:`solve_reference`) from x_init and, with ``arms_optimum``, from
+    :func:`arms_start`; the lower-cost feasible result (its solve time the total).
+
+    From x_init alone SLSQP, which treats the scores' kinks as smooth, stalls in other local
+    minima on flexed frames (frame 960 of the shared full-body recording); the arms' own
+    optimum is a second start with the arm scores already low, on the same band."""
+    t0 = time.perf_counter()
+    results = [solve_reference(problem)]
+    if arms_optimum:
+        results.append(solve_reference(problem, x_start=arms_start(problem)))
+    ok = [r for r in results if r.ok]
+    best = min(ok, key=lambda r: r.cost_opt) if ok else results[0]
+    from dataclasses import replace
+
+    return replace(best, solve_time_s=time.perf_counter() - t0)
+
+
 #: Trust-region settings of the trunk problem's QP back ends.
 TRUNK_OPTIONS = TrustRegionOptions()
 
@@ -868,7 +991,7 @@ def solve_trunk(
     if backend not in BACKENDS:
         raise InputError(f"unknown posture back end {backend!r}; available: {', '.join(BACKENDS)}")
     if backend == "reference":
-        return solve_reference(problem)
+        return reference_multistart(problem, neutral_start)
     step = PlacoTrunkStep(problem) if backend == "placo" else MinkTrunkStep(problem)
     theta = problem.q_init[TRUNK_COLUMNS]
     starts = (
@@ -956,11 +1079,13 @@ def trunk_descent_rate(
 # --------------------------------------------------------------------------- posture.json
 
 
-def whole_body_reba(problem: TrunkPostureProblem, x: np.ndarray, options: Any = None) -> dict:
+def whole_body_reba(
+    problem: TrunkPostureProblem, x: np.ndarray, options: Any = None, optimised: bool = False
+) -> dict:
     """The REBA scores of posture x (:mod:`ergotasks.human.wholebody`): Table A from the
-    whole-body points at theta (:meth:`TrunkBody.points_world`: trunk, neck, legs), Table B
-    from the worse arm at q, Table C with ``options``
-    (:class:`~ergotasks.human.wholebody.REBAOptions`)."""
+    whole-body points at theta (:meth:`TrunkPostureProblem.body_points`: trunk, neck, legs;
+    ``optimised``: the neck re-posed), Table B from the worse arm at q, Table C with
+    ``options`` (:class:`~ergotasks.human.wholebody.REBAOptions`)."""
     from ergotasks.human.wholebody import (
         REBAOptions,
         body_angles,
@@ -971,7 +1096,7 @@ def whole_body_reba(problem: TrunkPostureProblem, x: np.ndarray, options: Any = 
 
     opt = options or REBAOptions()
     x = np.asarray(x, dtype=float)
-    angles = body_angles(problem.body.points_world(x[TRUNK_COLUMNS]))
+    angles = body_angles(problem.body_points(x, optimised))
     group_a = group_a_scores(angles)
     upper, lower = worse_arm(x[0:4], x[4:8], opt.wrist)
     full = wholebody_reba(group_a, upper, lower, opt)
@@ -1007,17 +1132,20 @@ def trunk_result_dict(result: PostureResult, to_output: np.ndarray | None = None
     out_rot = np.eye(3) if to_output is None else np.asarray(to_output, dtype=float)
     names = ("flexion", "lateral_bending", "axial_rotation")
 
-    def q_dict(x):
+    def q_dict(x, optimised):
         return {
             "left": x[0:4].tolist(),
             "right": x[4:8].tolist(),
             "trunk": dict(zip(names, x[TRUNK_COLUMNS].tolist(), strict=True)),
+            "neck": dict(
+                zip(("flexion", "lateral_bending"), p.neck(x, optimised).tolist(), strict=True)
+            ),
         }
 
     def world(v):
         return (out_rot @ np.asarray(v, dtype=float)).tolist()
 
-    def evaluate(x):
+    def evaluate(x, optimised):
         st = p.state(x)
         frame = p.body.arm_frame(x[TRUNK_COLUMNS])
         manip = p.manipulability_task()
@@ -1050,61 +1178,45 @@ def trunk_result_dict(result: PostureResult, to_output: np.ndarray | None = None
             }
             for k, side in enumerate(("left", "right"))
         }
-        arms["body"] = {name: world(v) for name, v in p.body.points_world(x[TRUNK_COLUMNS]).items()}
+        arms["body"] = {name: world(v) for name, v in p.body_points(x, optimised).items()}
         return ev, arms
 
     x0, x1 = p.q_init, np.asarray(result.q_opt, dtype=float)
-    before, points_init = evaluate(x0)
-    after, points_opt = evaluate(x1)
-    reba0, reba1 = whole_body_reba(p, x0), whole_body_reba(p, x1)
-    return {
-        "status": result.status,
-        "message": result.message,
-        "backend": result.backend,
-        "iterations": result.iterations,
-        "solve_time_s": result.solve_time_s,
+    before, points_init = evaluate(x0, False)
+    after, points_opt = evaluate(x1, True)
+    reba0, reba1 = whole_body_reba(p, x0), whole_body_reba(p, x1, optimised=True)
+    parameters = {
+        "alpha": p.alpha,
+        "beta": p.arms.beta,
+        "gamma": p.arms.gamma,
+        "m0": p.arms.m0,
+        "eps": p.eps,
+        "variant": p.variant,
+        "reading": p.arms.reading,
+        "aggregation": p.aggregation,
+        "trunk_weight": p.trunk_weight,
+        "trunk_gamma": p.trunk_gamma,
+        "trunk_margin_deg": p.trunk_margin_deg,
+        "load_direction_world": world(p.load_direction_world),
+        "wrist_distance_m": p.target_wrist_distance,
+        "trunk_limits_deg": {
+            n: [math.degrees(lo), math.degrees(hi)]
+            for n, lo, hi in zip(names, TRUNK_LOWER, TRUNK_UPPER, strict=True)
+        },
+    }
+    extra = {
         "trunk": True,
-        "q_init": q_dict(x0),
-        "q_opt": q_dict(x1),
-        "points_init": points_init,
-        "points_opt": points_opt,
-        "wrist_init": {s: points_init[s]["wrist"] for s in ("left", "right")},
-        "wrist_opt": {s: points_opt[s]["wrist"] for s in ("left", "right")},
-        "score_init": before["score"],
-        "score_opt": after["score"],
         "trunk_score_init": before["trunk_score"],
         "trunk_score_opt": after["trunk_score"],
         "reba_score_init": reba0["reba_score"],
         "reba_score_opt": reba1["reba_score"],
         "reba_init": reba0,
         "reba_opt": reba1,
-        "manipulability_deviation_init": before["manipulability_deviation"],
-        "manipulability_deviation_opt": after["manipulability_deviation"],
-        "cost_init": before["cost"],
-        "cost_opt": after["cost"],
-        "before": before,
-        "after": after,
-        "parameters": {
-            "alpha": p.alpha,
-            "beta": p.arms.beta,
-            "gamma": p.arms.gamma,
-            "m0": p.arms.m0,
-            "eps": p.eps,
-            "variant": p.variant,
-            "reading": p.arms.reading,
-            "aggregation": p.aggregation,
-            "trunk_weight": p.trunk_weight,
-            "trunk_gamma": p.trunk_gamma,
-            "trunk_margin_deg": p.trunk_margin_deg,
-            "load_direction_world": world(p.load_direction_world),
-            "wrist_distance_m": p.target_wrist_distance,
-            "trunk_limits_deg": {
-                n: [math.degrees(lo), math.degrees(hi)]
-                for n, lo, hi in zip(names, TRUNK_LOWER, TRUNK_UPPER, strict=True)
-            },
-        },
-        "cost_history": list(result.cost_history),
     }
+    return posture_summary(
+        result, (q_dict(x0, False), q_dict(x1, True)), (points_init, points_opt), (before, after),
+        parameters, extra,
+    )  # fmt: skip
 
 
 def optimize_recording_frame(
