@@ -404,11 +404,23 @@ def test_scenario_marker_set(tmp_path, markers):
     shutil.copy(EXAMPLES / "lab_markers.yaml", tmp_path / "lab_markers.yaml")
     scenario = load(_scenario(tmp_path, EXAMPLES / "lift_plug_in_gait.csv", markers))
     assert isinstance(scenario.subject.markers, str)
-    rec = read_subject_recording(scenario.subject)
+    messages = []
+    rec = read_subject_recording(scenario.subject, messages.append)
+    assert any(m.startswith("joint centres estimated from skin markers") for m in messages)
     ref = read_marked(EXAMPLES / "lift_plug_in_gait.csv", markers="plug-in-gait").recording
     np.testing.assert_allclose(rec.markers["right_elbow"], ref.markers["right_elbow"])
     again = load(_scenario(tmp_path, EXAMPLES / "lift_plug_in_gait.csv", markers))
     assert again.to_dict()["subject"]["recording"]["markers"] == scenario.subject.markers
+
+
+def test_scenario_report_carries_the_marker_estimate(tmp_path):
+    from ergotasks.scenario import load, resolve
+
+    scene = resolve(load(_scenario(tmp_path, EXAMPLES / "lift_plug_in_gait.csv", "pig")))
+    notes = scene.to_dict()["subject"]["notes"]
+    assert any(
+        n.startswith("joint centres estimated from skin markers (plug-in-gait") for n in notes
+    )
 
 
 @pytest.mark.parametrize(

@@ -53,7 +53,8 @@ from ergotasks.human.ik import MAX_IK_RESIDUAL, solve_ik
 from ergotasks.human.ik import model_from_markers as _model_from_markers
 from ergotasks.human.model import HumanModel
 from ergotasks.human.torso import TorsoFrame
-from ergotasks.io.recording import Recording, read_recording
+from ergotasks.io.markers import read_marked
+from ergotasks.io.recording import Recording
 from ergotasks.posture.state import stack_q
 from ergotasks.scenario.schema import (
     ARM_LENGTH_FRACTION,
@@ -153,7 +154,8 @@ def read_subject_recording(
     subject: RecordingSubject, on_message: Callable[[str], None] | None = None
 ) -> Recording:
     """The whole recording of a recording subject in metres, read by
-    :func:`ergotasks.io.recording.read_recording` (its messages go to ``on_message``).
+    :func:`ergotasks.io.markers.read_marked`; its messages, the marker set's summary line,
+    warnings (segment lengths) and notes go to ``on_message``.
 
     Raises:
         RecordingError: unreadable file, missing markers, unknown units (the reader's).
@@ -169,14 +171,20 @@ def read_subject_recording(
         raise InputError(
             f"{subject.file}: unknown recording format {fmt!r}; use {', '.join(RECORDING_FORMATS)}"
         )
-    return read_recording(
+    marked = read_marked(
         subject.file,
         subject.units,
-        markers=subject.markers,
-        up=np.asarray(subject.up, dtype=float),
-        on_message=on_message,
-        fmt=fmt,
+        subject.markers,
+        np.asarray(subject.up, dtype=float),
+        on_message,
+        fmt,
     )
+    if on_message is not None:
+        report = marked.report
+        line = report.summary_line()
+        for message in ([line] if line else []) + [*report.warnings, *report.notes]:
+            on_message(message)
+    return marked.recording
 
 
 def _measured(
