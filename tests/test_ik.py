@@ -10,16 +10,18 @@ from scipy.spatial.transform import Rotation
 
 from ergotasks.exceptions import InputError, RecordingError
 from ergotasks.human import JOINT_LIMITS, HumanModel, TorsoFrame
+from ergotasks.human import ik as ik_module
 from ergotasks.human.ik import (
     MAX_IK_RESIDUAL,
     closed_form_candidates,
     model_from_markers,
     solve_arm,
+    solve_frame_ik,
     solve_ik,
     vertical_warning,
 )
 from ergotasks.human.torso import UP_AXES, up_vector
-from ergotasks.io.recording import Recording, read_csv
+from ergotasks.io.recording import MARKER_NAMES, Recording, read_csv
 from tests.conftest import DEMO_EXPECTED
 
 
@@ -301,3 +303,69 @@ def test_both_arms_in_one_pass_equal_each_arm_alone(seed: int) -> None:
     for geom, e, w, (q, res, ref) in zip(geoms, elbows, wrists, together, strict=True):
         q1, res1, ref1 = solve_arm(geom, e, w)
         assert np.array_equal(q, q1) and np.array_equal(res, res1) and np.array_equal(ref, ref1)
+
+
+def _frame_markers(rec: Recording, k: int) -> dict[str, np.ndarray]:
+    return {m: rec.markers[m][k] for m in MARKER_NAMES}
+
+
+def _assert_frame_equals_row(frame, ref, k: int) -> None:
+    assert frame.valid == bool(ref.valid[k]) and frame.reason == ref.reasons[k]
+    q_ref = np.concatenate([ref.q_left[k], ref.q_right[k]])
+    np.testing.assert_allclose(frame.q, q_ref, rtol=0, atol=1e-12)
+    if frame.valid:
+        np.testing.assert_allclose(frame.torso.rotation, ref.torso.rotation[k], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(frame.torso.origin, ref.torso.origin[k], rtol=0, atol=1e-12)
+
+
+def _count_solve_ik(monkeypatch) -> list[int]:
+    calls = [0]
+    inner = ik_module.solve_ik
+
+    def counting(*args, **kwargs):
+        calls[0] += 1
+        return inner(*args, **kwargs)
+
+    monkeypatch.setattr(ik_module, "solve_ik", counting)
+    return calls
+
+
+def test_frame_ik_equals_solve_ik_on_the_shared_recording(demo_csv, monkeypatch) -> None:
+    rec = read_csv(demo_csv)
+    model = model_from_markers(rec)
+    ref = solve_ik(rec, model)
+    calls = _count_solve_ik(monkeypatch)
+    for k in range(rec.n_frames):
+        _assert_frame_equals_row(solve_frame_ik(_frame_markers(rec, k), model), ref, k)
+    assert calls[0] == 0  # every frame of the recording took the closed form
+
+
+def test_frame_ik_equals_solve_ik_on_random_special_and_bad_frames(rng, monkeypatch) -> None:
+    model = HumanModel.from_height(1.74)
+    n = 300
+    q_l = rng.uniform(JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1], (n, 4))
+    q_r = rng.uniform(JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1], (n, 4))
+    special = {
+        n: [0.3, np.pi / 2, 0.2, 0.1],  # upper arm straight forward (q1 free)
+        n + 1: [0.3, 0.4, 0.2, -np.pi / 2],  # straight elbow (q3 free)
+        n + 2: [0.2, 0.3, 2.2, -0.5],  # q3 beyond its limit: the bounded refinement
+        n + 3: [JOINT_LIMITS[0, 0], 0.3, 0.1, -0.5],  # exactly on a limit
+    }
+    q_l = np.vstack([q_l, list(special.values()), np.tile([0.3, 0.4, 0.1, -0.8], (4, 1))])
+    q_r = np.vstack([q_r, np.tile([0.1, 0.2, 0.0, -0.6], (8, 1))])
+    rec = recording_from_q(model, q_l, q_r, random_torso(rng, q_l.shape[0]))
+    markers = {k: v.copy() for k, v in rec.markers.items()}
+    markers["left_elbow"][-4] = np.nan
+    markers["right_wrist"][-3] = markers["right_elbow"][-3]  # zero-length forearm
+    markers["left_wrist"][-2] += np.array([0.0, 0.0, -0.2])  # forearm far too long
+    markers["right_shoulder"][-1] = markers["left_shoulder"][-1]  # coincident shoulders
+    rec = Recording(rec.time, markers, "frames")
+    ref = solve_ik(rec, model)
+    assert ref.refined[n + 2, 0] and ref.unreachable[n + 2] and not ref.valid[-4:].any()
+    calls = _count_solve_ik(monkeypatch)
+    for k in range(rec.n_frames):
+        before = calls[0]
+        _assert_frame_equals_row(solve_frame_ik(_frame_markers(rec, k), model), ref, k)
+        if k >= n:  # special and bad frames: solve_ik itself
+            assert calls[0] == before + 1
+    assert calls[0] < n // 10 + 8  # most random frames take the closed form

@@ -25,6 +25,7 @@ read with the wrong vertical fails it on most frames (its arms "point" sideways)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -484,3 +485,143 @@ def solve_ik(
         model=model,
         unreachable=over,
     )
+
+
+@dataclass(frozen=True)
+class FrameIK:
+    """IK of one frame (:func:`solve_frame_ik`).
+
+    Attributes:
+        q: Joint angles [q_l; q_r] (8,) [rad]; NaN when invalid.
+        valid: True where the frame was solved within the tolerances.
+        reason: Why the frame is invalid ('' when valid), as :attr:`IKResult.reasons`.
+        torso: The frame's torso frame (origin (3,), rotation (3, 3)).
+    """
+
+    q: np.ndarray
+    valid: bool
+    reason: str
+    torso: TorsoFrame
+
+
+_LO, _HI = arm.JOINT_LIMITS[:, 0].tolist(), arm.JOINT_LIMITS[:, 1].tolist()
+_MARGIN = 1e-8  # distance from any threshold below which the one-frame path defers to solve_ik
+
+
+def solve_frame_ik(
+    markers: dict[str, np.ndarray],
+    model: HumanModel,
+    up: np.ndarray = WORLD_UP,
+    length_tolerance: float = DEFAULT_LENGTH_TOLERANCE,
+    max_residual: float | None = MAX_IK_RESIDUAL,
+) -> FrameIK:
+    """:func:`solve_ik` of one frame (``markers``: name -> world position (3,) [m]).
+
+    The same equations for a frame solved exactly by the closed form (all markers finite,
+    lengths within the tolerance, one branch inside the joint limits, no degenerate
+    direction), in scalar arithmetic: the angles agree with :func:`solve_ik`'s to rounding
+    (tests/test_ik.py checks 1e-12 rad on the shared recording). Its residual is rounding,
+    so the residual test passes. Every other frame, and any frame within 1e-8 of a
+    threshold (a limit, a tolerance, a degenerate direction), goes through :func:`solve_ik`
+    itself, so the reasons, the refinement and the flags are the one implementation's.
+    """
+    fast = _closed_form_frame(markers, model, up, length_tolerance, max_residual)
+    if fast is not None:
+        return fast
+    recording = Recording(np.zeros(1), {m: np.asarray(markers[m])[None] for m in markers}, "frame")
+    ik = solve_ik(recording, model, length_tolerance, up, max_residual)
+    q = np.concatenate([ik.q_left[0], ik.q_right[0]])
+    return FrameIK(
+        q, bool(ik.valid[0]), ik.reasons[0], TorsoFrame(ik.torso.origin[0], ik.torso.rotation[0])
+    )
+
+
+def _closed_form_frame(
+    markers: dict[str, np.ndarray],
+    model: HumanModel,
+    up: np.ndarray,
+    length_tolerance: float,
+    max_residual: float | None,
+) -> FrameIK | None:
+    """The scalar closed form of :func:`solve_frame_ik`, or None where it defers."""
+    if max_residual is not None and not max_residual >= 1e-9:
+        return None
+    try:
+        pts = {s: [markers[f"{s}_{j}"].tolist() for j in _ARM_JOINTS] for s in arm.SIDES}
+        ux, uy, uz = np.asarray(up, dtype=float).tolist()
+    except (KeyError, AttributeError, ValueError):
+        return None
+    if not all(math.isfinite(c) for s in arm.SIDES for p in pts[s] for c in p):
+        return None
+    n_up = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if not (math.isfinite(n_up) and n_up >= 1e-9):
+        return None
+    z = (ux / n_up, uy / n_up, uz / n_up)
+    ls, rs = pts["left"][0], pts["right"][0]
+    a = [ls[i] - rs[i] for i in range(3)]
+    az = a[0] * z[0] + a[1] * z[1] + a[2] * z[2]
+    ah = [a[i] - az * z[i] for i in range(3)]
+    width = math.sqrt(ah[0] * ah[0] + ah[1] * ah[1] + ah[2] * ah[2])
+    if width <= 1e-3 + _MARGIN:
+        return None
+    y = (ah[0] / width, ah[1] / width, ah[2] / width)
+    x = (y[1] * z[2] - y[2] * z[1], y[2] * z[0] - y[0] * z[2], y[0] * z[1] - y[1] * z[0])
+    q = []
+    for s in arm.SIDES:
+        geom = model.arm(s)
+        sh, el, wr = pts[s]
+        segs = [[el[i] - sh[i] for i in range(3)], [wr[i] - el[i] for i in range(3)]]
+        for seg, ref in zip(segs, (geom.upper_arm, geom.forearm), strict=True):
+            length = math.sqrt(seg[0] * seg[0] + seg[1] * seg[1] + seg[2] * seg[2])
+            if length < 1e-3 + _MARGIN or abs(length - ref) / ref > length_tolerance - _MARGIN:
+                return None
+        # torso frame (rows x, y, z of the rotation's transpose), then the arm frame
+        fr = geom.frame.tolist()
+        arm_vecs = []
+        for seg in segs:
+            t = [b[0] * seg[0] + b[1] * seg[1] + b[2] * seg[2] for b in (x, y, z)]
+            arm_vecs.append([t[0] * fr[0][j] + t[1] * fr[1][j] + t[2] * fr[2][j] for j in range(3)])
+        q_arm = _closed_form_arm(*arm_vecs)
+        if q_arm is None:
+            return None
+        q += q_arm
+    rotation = np.array([[x[i], y[i], z[i]] for i in range(3)])
+    origin = np.array([0.5 * (ls[i] + rs[i]) for i in range(3)])
+    return FrameIK(np.array(q), True, "", TorsoFrame(origin, rotation))
+
+
+def _closed_form_arm(upper: list[float], fore: list[float]) -> list[float] | None:
+    """:func:`closed_form_candidates` and the branch choice of :func:`solve_arms` for one arm
+    (arm-frame shoulder-to-elbow and elbow-to-wrist vectors), or None where it defers."""
+    nu = math.sqrt(upper[0] ** 2 + upper[1] ** 2 + upper[2] ** 2)
+    nf = math.sqrt(fore[0] ** 2 + fore[1] ** 2 + fore[2] ** 2)
+    u = [c / nu for c in upper]
+    f = [c / nf for c in fore]
+    if math.hypot(u[0], u[2]) < _DEGENERATE + _MARGIN:
+        return None
+    q2a = math.asin(min(1.0, max(-1.0, u[1])))
+    q1a = math.atan2(-u[0], -u[2])
+    branches = []
+    for q1, q2 in ((q1a, q2a), (_wrap1(q1a + math.pi), _wrap1(math.pi - q2a))):
+        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
+        # v = (R1 R2)^T f, R1 about y by q1, R2 about x by q2
+        vx = c1 * f[0] - s1 * f[2]
+        vy = s1 * s2 * f[0] + c2 * f[1] + c1 * s2 * f[2]
+        vz = s1 * c2 * f[0] - s2 * f[1] + c1 * c2 * f[2]
+        if math.hypot(vx, vy) < _DEGENERATE + _MARGIN:
+            return None
+        cand = [q1, q2, math.atan2(-vx, vy), math.asin(min(1.0, max(-1.0, vz)))]
+        inside = True
+        for v, lo, hi in zip(cand, _LO, _HI, strict=True):
+            if abs(v - lo) < _MARGIN or abs(v - hi) < _MARGIN:
+                return None  # at a limit: the vectorised path decides
+            inside &= lo < v < hi
+        branches.append((cand, inside))
+    for cand, inside in branches:  # the first branch inside the limits, as argmin
+        if inside:
+            return cand
+    return None  # both outside: the bounded refinement
+
+
+def _wrap1(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))

@@ -41,13 +41,11 @@ import numpy as np
 
 from ergotasks.exceptions import ErgotasksError, InputError, import_dependency
 from ergotasks.human.arm import SIDES
-from ergotasks.human.ik import model_from_markers, solve_ik
+from ergotasks.human.ik import model_from_markers, solve_frame_ik
 from ergotasks.human.model import HumanModel
-from ergotasks.human.torso import TorsoFrame
 from ergotasks.io.recording import MARKER_NAMES, Recording
 from ergotasks.live.schema import MarkerFrame, MessageError, decode_markers, encode_targets
 from ergotasks.live.stream import check_url
-from ergotasks.metrics.ergonomics import worst_arm_score
 from ergotasks.metrics.manipulability import unit_direction
 from ergotasks.posegen import generate_robot_targets, make_pose
 from ergotasks.posture.problem import DEFAULTS, PostureProblem
@@ -144,7 +142,7 @@ class LiveProcessor:
         self.model = options.model
         self.solver = None
         self.previous: np.ndarray | None = None
-        self.last_good: dict[str, Any] | None = None
+        self.last_good: Handled | None = None
         self.last_good_targets: dict[str, Any] = {}
         #: What the viewer needs of the last good frame (model, torso frame, q, q_opt, object).
         self.last_view: dict[str, Any] | None = None
@@ -175,39 +173,33 @@ class LiveProcessor:
 
             self.solver = PlacoPostureSolver(self.model)
 
-    def _hold(self, frame: MarkerFrame, reason: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    def _hold(self, frame: MarkerFrame, reason: str) -> Handled:
         self.previous = None  # as optimize_recording after an unusable frame: next starts cold
-        row: dict[str, Any] = {c: math.nan for c in self.columns}
-        if self.last_good is not None:
-            row.update(self.last_good)
-        row.update(frame=frame.frame, time_s=frame.time_s, status="held", reason=reason)
-        row["opt_status"] = "held"
-        row["opt_solve_time_ms"] = math.nan
-        return row, dict(self.last_good_targets)
+        return Handled(frame, "held", reason, dict(self.last_good_targets), last=self.last_good)
 
-    def handle(self, frame: MarkerFrame) -> tuple[dict[str, Any], dict[str, Any]]:
-        """Row of ``live.csv`` (without ``latency_ms``) and the targets (keyword arguments of
-        :func:`ergotasks.live.schema.encode_targets` but ``frame`` and ``latency_ms``)."""
+    def compute(self, frame: MarkerFrame) -> Handled:
+        """Everything the published targets need of one decoded frame (its ``live.csv`` row
+        is built afterwards, by :meth:`row`, off the latency path)."""
         t0 = time.perf_counter()
         bad = frame.invalid_markers
         if bad:
             return self._hold(frame, f"invalid markers: {', '.join(bad)}")
-        recording = Recording(
-            np.array([frame.time_s]),
-            {m: frame.markers[m][None] for m in MARKER_NAMES},
-            f"frame {frame.frame}",
-        )
         try:
-            self._ensure_model(recording, frame.up)
-            ik = solve_ik(recording, self.model, up=frame.up)
+            if self.model is None or self.solver is None:
+                recording = Recording(
+                    np.array([frame.time_s]),
+                    {m: frame.markers[m][None] for m in MARKER_NAMES},
+                    f"frame {frame.frame}",
+                )
+                self._ensure_model(recording, frame.up)
+            ik = solve_frame_ik(frame.markers, self.model, up=frame.up)
         except InputError as exc:
             return self._hold(frame, str(exc))
-        if not ik.valid[0]:
-            return self._hold(frame, ik.reasons[0] or "IK failed")
+        if not ik.valid:
+            return self._hold(frame, ik.reason or "IK failed")
         if not self.fixed_load:
             self.u_world = unit_direction(np.asarray(frame.up, dtype=float))
-        q = np.concatenate([ik.q_left[0], ik.q_right[0]])
-        torso = TorsoFrame(ik.torso.origin[0], ik.torso.rotation[0])
+        q, torso = ik.q, ik.torso
         try:
             problem = PostureProblem(
                 self.model, q, load_direction=torso.vector_to_torso(self.u_world), **self.template
@@ -217,20 +209,10 @@ class LiveProcessor:
         result = self.solver.solve(problem, None, q_start=self.previous)
         self.previous = result.q_opt if result.ok else None
         q_opt = np.asarray(result.q_opt, dtype=float)
-        score_init = float(worst_arm_score(q[:4], q[4:], self.variant).value)
-        score_opt = float(worst_arm_score(q_opt[:4], q_opt[4:], self.variant).value)
+        score_init, score_opt = problem.worst_score(q), problem.worst_score(q_opt)
         # The problem's cached states (both were evaluated by the solve).
         wrists_init = torso.to_world(problem.state(q).wrists)
         wrists_opt = torso.to_world(problem.state(q_opt).wrists)
-        row: dict[str, Any] = {"frame": frame.frame, "time_s": frame.time_s}
-        row.update(status="ok", reason="")
-        for a, s in enumerate("lr"):
-            for i in range(4):
-                row[f"q_{s}{i + 1}"] = q[4 * a + i]
-                row[f"opt_q_{s}{i + 1}"] = q_opt[4 * a + i]
-        row[f"worst_{self.variant}"] = score_init
-        row[f"opt_worst_{self.variant}"] = score_opt
-        row["opt_status"] = result.status
         targets: dict[str, Any] = {
             "q_opt": q_opt,
             "score_init": score_init,
@@ -247,14 +229,11 @@ class LiveProcessor:
             ee = [obj @ g for g in self.options.grasps]
             t = generate_robot_targets(wrists_init, wrists_opt, obj, ee, validate=False)
             targets.update(object_pose=t.object_pose, ee_left=t.ee_left, ee_right=t.ee_right)
-            for name, pose in (("obj", t.object_pose), ("ee_l", t.ee_left), ("ee_r", t.ee_right)):
-                row.update({f"{name}_{a}": pose[i, 3] for i, a in enumerate("xyz")})
-                quat = matrix_to_quat(pose[:3, :3])
-                row.update({f"{name}_q{a}": quat[i] for i, a in enumerate("wxyz")})
-        row["opt_solve_time_ms"] = 1e3 * (time.perf_counter() - t0)
-        self.last_good = {
-            k: v for k, v in row.items() if k not in ("frame", "time_s", "status", "reason")
-        }
+        handled = Handled(
+            frame, "ok", "", targets, q=q, opt_status=result.status,
+            solve_ms=1e3 * (time.perf_counter() - t0),
+        )  # fmt: skip
+        self.last_good = handled
         self.last_good_targets = targets
         self.last_view = {
             "model": self.model,
@@ -263,7 +242,83 @@ class LiveProcessor:
             "q_opt": q_opt,
             "object_pose": targets["object_pose"],
         }
-        return row, targets
+        return handled
+
+    def row(self, handled: Handled) -> dict[str, Any]:
+        """The ``live.csv`` row of a computed frame (without ``latency_ms``)."""
+        frame = handled.frame
+        if handled.status == "held":
+            row: dict[str, Any] = {c: math.nan for c in self.columns}
+            if handled.last is not None:
+                row.update(self._good_row(handled.last))
+            row.update(frame=frame.frame, time_s=frame.time_s, status="held")
+            row.update(reason=handled.reason, opt_status="held", opt_solve_time_ms=math.nan)
+            return row
+        row = {"frame": frame.frame, "time_s": frame.time_s, "status": "ok", "reason": ""}
+        row.update(self._good_row(handled))
+        return row
+
+    def _good_row(self, handled: Handled) -> dict[str, Any]:
+        """The posture, score and target columns of a good frame (built once, kept for the
+        frames held after it)."""
+        if handled.columns is not None:
+            return handled.columns
+        t = handled.targets
+        q, q_opt = handled.q, t["q_opt"]
+        row: dict[str, Any] = {}
+        for a, s in enumerate("lr"):
+            for i in range(4):
+                row[f"q_{s}{i + 1}"] = q[4 * a + i]
+        row[f"worst_{self.variant}"] = t["score_init"]
+        row[f"opt_worst_{self.variant}"] = t["score_opt"]
+        for a, s in enumerate("lr"):
+            for i in range(4):
+                row[f"opt_q_{s}{i + 1}"] = q_opt[4 * a + i]
+        row["opt_status"] = handled.opt_status
+        row["opt_solve_time_ms"] = handled.solve_ms
+        if self.options.grasps is not None:
+            for name, key in (("obj", "object_pose"), ("ee_l", "ee_left"), ("ee_r", "ee_right")):
+                pose = t[key]
+                row.update({f"{name}_{a}": pose[i, 3] for i, a in enumerate("xyz")})
+                quat = matrix_to_quat(pose[:3, :3])
+                row.update({f"{name}_q{a}": quat[i] for i, a in enumerate("wxyz")})
+        handled.columns = row
+        return row
+
+    def handle(self, frame: MarkerFrame) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Row of ``live.csv`` (without ``latency_ms``) and the targets (keyword arguments of
+        :func:`ergotasks.live.schema.encode_targets` but ``frame`` and ``latency_ms``):
+        :meth:`compute`, then :meth:`row`."""
+        handled = self.compute(frame)
+        return self.row(handled), handled.targets
+
+
+@dataclass
+class Handled:
+    """One computed frame (:meth:`LiveProcessor.compute`).
+
+    Attributes:
+        frame: The decoded frame.
+        status, reason: ``"ok"`` and ``""``, or ``"held"`` and why.
+        targets: The published targets (keyword arguments of
+            :func:`~ergotasks.live.schema.encode_targets` but ``frame``, ``status``, ``reason``
+            and ``latency_ms``); ``{}`` when held before any good frame.
+        q: IK angles (8,) [rad] (ok frames).
+        opt_status: The solver's status (ok frames).
+        solve_ms: Computation time from the frame to its targets [ms] (ok frames).
+        last: Held frames: the last good frame (None before the first).
+        columns: The row's posture and target columns, once built (:meth:`LiveProcessor.row`).
+    """
+
+    frame: MarkerFrame
+    status: str
+    reason: str
+    targets: dict[str, Any]
+    q: np.ndarray | None = None
+    opt_status: str = ""
+    solve_ms: float = math.nan
+    last: Handled | None = None
+    columns: dict[str, Any] | None = None
 
 
 def _fmt(value: Any) -> str:
@@ -365,24 +420,26 @@ def run_live(
                     gap = frame.frame - last_frame - 1 - (len(frames) - 1)
                     counts["missing"] += int(min(gap, remaining - len(frames)))
                 last_frame = frame.frame
-                row, targets = proc.handle(frame)
-                if row["status"] == "held":
-                    held[row["reason"]] += 1
+                handled = proc.compute(frame)
                 if pub is not None:
                     latency = 1e3 * (time.perf_counter() - t_recv)
                     message = encode_targets(
                         frame,
-                        status=row["status"],
-                        reason=row["reason"],
+                        status=handled.status,
+                        reason=handled.reason,
                         latency_ms=latency,
-                        **_defaults(targets, proc),
+                        **_defaults(handled.targets, proc),
                     )
                     pub.send(message)
-                row["latency_ms"] = 1e3 * (time.perf_counter() - t_recv)
-                latencies.append(row["latency_ms"])
+                latency = 1e3 * (time.perf_counter() - t_recv)  # receipt -> publication
+                if handled.status == "held":
+                    held[handled.reason] += 1
+                row = proc.row(handled)  # after publication: off the latency path
+                row["latency_ms"] = latency
+                latencies.append(latency)
                 writer.writerow([_fmt(row.get(c, math.nan)) for c in proc.columns])
                 counts["handled"] += 1
-                if view is not None and row["status"] == "ok":
+                if view is not None and handled.status == "ok":
                     view.update(proc.last_view)
             if end:
                 ended = "end_of_stream"
