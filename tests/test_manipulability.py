@@ -13,6 +13,7 @@ from ergotasks.metrics.manipulability import (
     bimanual_deviation,
     directional_manipulability,
     force_ellipsoid,
+    unit_direction,
 )
 
 EPS = 1e-6
@@ -167,3 +168,21 @@ def test_one_arm_gives_python_numbers(rng) -> None:
         assert type(m.value) is float and type(m.near_singular) is bool
     batch = directional_manipulability(np.stack([jac, jac]), DIRECTIONS["vertical"])
     assert batch.value.shape == (2,)
+
+
+def test_unit_direction_of_one_vector_equals_the_batched_one(rng) -> None:
+    """The one-vector float path rounds as the batched numpy path, bit for bit."""
+    v = rng.normal(size=(500, 3)) * 10.0 ** rng.uniform(-6, 6, (500, 1))
+    batched = unit_direction(v)
+    for k in range(v.shape[0]):
+        assert np.array_equal(unit_direction(v[k]), batched[k])
+
+
+@pytest.mark.parametrize(
+    ("bad", "why"),
+    [((0.0, 0.0, 0.0), "non-zero"), ((np.nan, 0.0, 1.0), "finite"), ((np.inf, 0, 1), "finite")],
+)
+def test_unit_direction_refuses_zero_and_non_finite(bad, why) -> None:
+    for v in (np.array(bad, dtype=float), np.array([bad], dtype=float)):
+        with pytest.raises(InputError, match=why):
+            unit_direction(v)

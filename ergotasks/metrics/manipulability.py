@@ -22,6 +22,7 @@ binds. Inside the floor the gradient is zero.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -77,6 +78,14 @@ def _check_reading(reading: str) -> str:
 def unit_direction(direction: np.ndarray, name: str = "load direction") -> np.ndarray:
     """``direction`` normalised; InputError if it is not a finite non-zero 3-vector."""
     u = np.asarray(direction, dtype=float)
+    if u.shape == (3,):  # one vector on floats (the same roundings as below: x^2 + y^2 + z^2)
+        x, y, z = u.tolist()
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            raise InputError(f"{name} must be a finite 3-vector, got {direction!r}")
+        n = math.sqrt(x * x + y * y + z * z)
+        if n < 1e-12:
+            raise InputError(f"{name} must be non-zero, got {direction!r}")
+        return np.array([x / n, y / n, z / n])
     if u.shape[-1:] != (3,) or not np.all(np.isfinite(u)):
         raise InputError(f"{name} must be a finite 3-vector, got {direction!r}")
     n = np.linalg.norm(u, axis=-1, keepdims=True)

@@ -41,7 +41,7 @@ def stack_q(q_left: np.ndarray, q_right: np.ndarray) -> np.ndarray:
     q = np.concatenate(
         [np.asarray(q_left, dtype=float).reshape(4), np.asarray(q_right, dtype=float).reshape(4)]
     )
-    if not np.all(np.isfinite(q)):
+    if not np.isfinite(q).all():
         raise InputError(f"posture angles must be finite, got {q.tolist()}")
     return q
 

@@ -51,6 +51,8 @@ class Objective(NamedTuple):
 
 def check_weight(weight: float, name: str) -> float:
     """A finite number >= 0 as float (ints accepted, never kept as int; bools refused)."""
+    if type(weight) is float and 0.0 <= weight < math.inf:  # the common case, first
+        return weight
     if isinstance(weight, bool):
         raise InputError(f"{name} must be a number, got {weight!r}")
     try:
