@@ -202,7 +202,7 @@ class LiveProcessor:
         q, torso = ik.q, ik.torso
         try:
             problem = PostureProblem(
-                self.model, q, load_direction=torso.vector_to_torso(self.u_world), **self.template
+                self.model, q, load_direction=torso.rotation.T @ self.u_world, **self.template
             )
         except InputError as exc:
             return self._hold(frame, str(exc))
@@ -210,9 +210,9 @@ class LiveProcessor:
         self.previous = result.q_opt if result.ok else None
         q_opt = np.asarray(result.q_opt, dtype=float)
         score_init, score_opt = problem.worst_score(q), problem.worst_score(q_opt)
-        # The problem's cached states (both were evaluated by the solve).
-        wrists_init = torso.to_world(problem.state(q).wrists)
-        wrists_opt = torso.to_world(problem.state(q_opt).wrists)
+        # The problem's cached states (both were evaluated by the solve), in the world.
+        wrists_init = problem.state(q).wrists @ torso.rotation.T + torso.origin
+        wrists_opt = problem.state(q_opt).wrists @ torso.rotation.T + torso.origin
         targets: dict[str, Any] = {
             "q_opt": q_opt,
             "score_init": score_init,

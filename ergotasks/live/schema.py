@@ -78,7 +78,7 @@ class MarkerFrame:
     @property
     def invalid_markers(self) -> list[str]:
         """Names of the markers that are missing or non-finite."""
-        return [m for m in MARKER_NAMES if not np.all(np.isfinite(self.markers[m]))]
+        return [m for m in MARKER_NAMES if not all(map(math.isfinite, self.markers[m].tolist()))]
 
 
 def encode_markers(
@@ -163,7 +163,9 @@ def decode_markers(data: bytes) -> MarkerFrame | None:
     if missing:
         raise MessageError("missing markers", f"markers lack {', '.join(missing)}")
     scale = UNITS[units]
-    positions = {m: scale * _vector(markers[m], m) for m in MARKER_NAMES}
+    positions = {m: _vector(markers[m], m) for m in MARKER_NAMES}
+    if scale != 1.0:
+        positions = {m: scale * p for m, p in positions.items()}
     sent = body.get("sent_unix_s", math.nan)
     sent = (
         float(sent) if isinstance(sent, (int, float)) and not isinstance(sent, bool) else math.nan
@@ -176,6 +178,11 @@ def _list(value: np.ndarray | None) -> list | None:
     if value is None:
         return None
     arr = np.asarray(value, dtype=float)
+    out = arr.tolist()
+    if arr.ndim in (1, 2):  # a finite sum: every entry is finite (else, or on overflow, below)
+        total = sum(out) if arr.ndim == 1 else sum(map(sum, out))
+        if math.isfinite(total):
+            return out
     return np.where(np.isfinite(arr), arr, None).tolist()
 
 
