@@ -5,6 +5,7 @@ missing frames, Ctrl-C)."""
 from __future__ import annotations
 
 import csv
+import gc
 import json
 import math
 import os
@@ -39,6 +40,7 @@ from ergotasks.live import (
     scenario_grasps,
     stream_recording,
 )
+from ergotasks.live.live import _collect_garbage
 from ergotasks.posegen import pose_inverse
 from ergotasks.posture.online import optimize_recording
 from tests.conftest import DEMO_CSV, REPO, require_shared
@@ -318,6 +320,24 @@ def test_dropped_sender_stalls_with_complete_files(tmp_path, demo):
     assert summary["frames"] + summary["dropped_frames"] == 15
     assert len(_read(tmp_path / "live.csv")) == summary["frames"]
     assert json.loads((tmp_path / "summary.json").read_text())["ended"] == "stalled"
+    assert gc.isenabled() and gc.get_freeze_count() == 0  # the collector as it was
+
+
+def test_garbage_is_collected_between_frames(monkeypatch):
+    """Between frames, the generation the automatic collector would take now is collected."""
+    calls = []
+    monkeypatch.setattr(gc, "collect", lambda generation=2: calls.append(generation))
+    monkeypatch.setattr(gc, "get_threshold", lambda: (700, 10, 10))
+    for counts, expected in (
+        ((100, 0, 0), []),  # below the threshold: nothing
+        ((701, 3, 0), [0]),
+        ((701, 11, 4), [1]),
+        ((701, 11, 11), [2]),
+    ):
+        calls.clear()
+        monkeypatch.setattr(gc, "get_count", lambda c=counts: c)
+        _collect_garbage()
+        assert calls == expected
 
 
 def test_malformed_messages_counted_and_logged_once_per_kind(tmp_path, demo):

@@ -28,6 +28,7 @@ Frames (see :mod:`ergotasks.live.schema`):
 from __future__ import annotations
 
 import csv
+import gc
 import json
 import math
 import time
@@ -339,6 +340,9 @@ def run_live(
     """Consume the marker stream at ``url`` until its end, ``options.frames``, a stall or
     Ctrl-C; write ``live.csv`` and ``summary.json`` in ``out_dir``; return the summary.
     ``view`` (a :class:`ergotasks.live.view.LiveView`) is redrawn after each handled frame.
+    While it runs, the objects that exist at its start are frozen (:func:`gc.freeze`) and the
+    cyclic garbage collector runs between frames (after each publication), not inside one;
+    its state is restored on return.
 
     Raises:
         InputError: bad URL.
@@ -377,6 +381,9 @@ def run_live(
     fh = (out / "live.csv").open("w", newline="")
     writer = csv.writer(fh)
     writer.writerow(proc.columns)
+    gc_was_enabled = gc.isenabled()
+    gc.freeze()  # what the imports and the warm-up made: never scanned again
+    gc.disable()  # collections run after each publication (_collect_garbage), not during one
     try:
         while True:
             if options.frames is not None and (
@@ -441,12 +448,17 @@ def run_live(
                 counts["handled"] += 1
                 if view is not None and handled.status == "ok":
                     view.update(proc.last_view)
+                if gc_was_enabled:
+                    _collect_garbage()
             if end:
                 ended = "end_of_stream"
                 break
     except KeyboardInterrupt:
         ended = "interrupted"
     finally:
+        if gc_was_enabled:
+            gc.enable()
+        gc.unfreeze()
         fh.close()
         sub.close()
         if pub is not None:
@@ -483,6 +495,18 @@ def run_live(
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def _collect_garbage() -> None:
+    """What the automatic collector would do now (the youngest generation over its
+    threshold and the older ones due), run between frames instead of inside one."""
+    counts, thresholds = gc.get_count(), gc.get_threshold()
+    if counts[0] <= thresholds[0]:
+        return
+    generation = 0
+    while generation < 2 and counts[generation + 1] > thresholds[generation + 1]:
+        generation += 1
+    gc.collect(generation)
 
 
 def _defaults(targets: dict[str, Any], proc: LiveProcessor) -> dict[str, Any]:
