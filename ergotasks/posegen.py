@@ -252,7 +252,8 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> VectorRotation:
     """:func:`rotation_between` of finite vectors (3,) longer than MIN_WRIST_DISTANCE."""
     a = a / np.linalg.norm(a)
     b = b / np.linalg.norm(b)
-    cross = np.cross(a, b)
+    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+    cross = np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])  # np.cross's
     sin_norm = float(np.linalg.norm(cross))
     dot = float(a @ b)
     if sin_norm <= PARALLEL_TOL:
@@ -345,10 +346,11 @@ def generate_robot_targets(
 
     v_init = wl - wr
     v_opt = wl_opt - wr_opt
-    for name, v in (("wrist_init", v_init), ("wrist_opt", v_opt)):
-        if np.linalg.norm(v) < MIN_WRIST_DISTANCE:
+    norms = float(np.linalg.norm(v_init)), float(np.linalg.norm(v_opt))
+    for name, norm in zip(("wrist_init", "wrist_opt"), norms, strict=True):
+        if norm < MIN_WRIST_DISTANCE:
             raise InputError(
-                f"{name}: left and right wrists are {np.linalg.norm(v):.3g} m apart "
+                f"{name}: left and right wrists are {norm:.3g} m apart "
                 f"(< {MIN_WRIST_DISTANCE:g} m); the wrist-to-wrist direction is undefined"
             )
     rot = _rotation_between(v_init, v_opt)
@@ -372,5 +374,5 @@ def generate_robot_targets(
         axis=rot.axis,
         transform=transform,
         case=rot.case,
-        wrist_distance_change=float(np.linalg.norm(v_opt) - np.linalg.norm(v_init)),
+        wrist_distance_change=norms[1] - norms[0],
     )

@@ -174,10 +174,14 @@ class ManipulabilityTask(Task):
                 raise SolverError(
                     f"eigendecomposition of the manipulability curvature failed ({info})"
                 )
-            keep = lam > 1e-12
-            blocks.append((vec[:, keep] * np.sqrt(lam[keep])).T)  # rows sqrt(lambda) v^T
-        out = np.zeros((blocks[0].shape[0] + blocks[1].shape[0], state.nv))
-        out[: blocks[0].shape[0], LEFT] = blocks[0]
-        out[blocks[0].shape[0] :, RIGHT] = blocks[1]
+            keep = [x > 1e-12 for x in lam.tolist()]
+            first = keep.index(True) if True in keep else len(keep)
+            # eigenvalues ascending: the kept ones are the last ones (a slice, faster)
+            kept = slice(first, None) if all(keep[first:]) else np.array(keep)
+            blocks.append((vec[:, kept] * np.sqrt(lam[kept])).T)  # rows sqrt(lambda) v^T
+        n_left = blocks[0].shape[0]
+        out = np.zeros((n_left + blocks[1].shape[0], state.nv))
+        out[:n_left, LEFT] = blocks[0]
+        out[n_left:, RIGHT] = blocks[1]
         self._curvature = (state.q.copy(), out)
         return out
