@@ -22,7 +22,7 @@ from ergotasks.human.model import HumanModel
 from ergotasks.human.torso import TorsoFrame
 from ergotasks.metrics.ergonomics import arm_pair_scores, worst_of_pair
 from ergotasks.metrics.manipulability import force_ellipsoid, unit_direction
-from ergotasks.posture.state import LEFT, RIGHT, PostureState, model_constants, stack_q
+from ergotasks.posture.state import LEFT, RIGHT, PostureState, model_constants
 from ergotasks.tasks import (
     ArmTerms,
     ErgonomicsTask,
@@ -96,18 +96,13 @@ class PostureProblem:
                         f"got {type(item).__name__}"
                     )
             object.__setattr__(self, name, items)
-        q = (
-            stack_q(
-                np.asarray(self.q_init, dtype=float).reshape(-1)[:4],
-                np.asarray(self.q_init, dtype=float).reshape(-1)[4:],
-            )
-            if np.asarray(self.q_init).size == 8
-            else None
-        )
-        if q is None:
+        q = np.array(self.q_init, dtype=float).reshape(-1)  # a copy: [q_l; q_r]
+        if q.size != 8:
             raise InputError(
                 f"q_init must have 8 angles [q_l; q_r], got shape {np.shape(self.q_init)}"
             )
+        if not np.isfinite(q).all():
+            raise InputError(f"posture angles must be finite, got {q.tolist()}")
         q.flags.writeable = False  # d0 and the state cache refer to it
         object.__setattr__(self, "q_init", q)
         for name in ("alpha", "beta", "gamma", "m0", "eps"):

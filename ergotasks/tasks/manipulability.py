@@ -74,7 +74,7 @@ class ManipulabilityTask(Task):
         self.direction = unit_direction(np.array(direction, dtype=float), "load direction")
         self.reading = reading
         # u in each arm frame, u_arm = A^T u (A = ARM_TO_TORSO), and its cross matrices
-        u_arm = np.einsum("kxy,x->ky", ARM_FRAMES, self.direction)
+        u_arm = self.direction @ ARM_FRAMES  # (2, 3); the frames are signed permutations
         self._u_arm = u_arm
         self._u_col = np.ascontiguousarray(u_arm[:, :, None])
         self._u_cross = cross_matrix(u_arm)
