@@ -6,10 +6,17 @@ The sender is a separate process (``ergotasks stream RECORDING --to URL --rate 1
 model ``assess`` measures on the recording (``--model-from``), so the optimised angles can
 be compared with ``assess --optimize`` (run here first: the baseline, timed per frame).
 
+Before the runs, the handler alone: the same frames decoded, computed
+(:meth:`LiveProcessor.compute`) and encoded in this process without sockets, timed with
+``time.thread_time`` (CPU of this thread: on a loaded machine the wall-clock latency is mostly
+waiting for a core, this is not).
+
 Printed per run, then:
   RESULT live_handled <frames handled of 600, median over runs> frames
   RESULT live_latency_p50_ms <median over runs> ms
   RESULT live_latency_p99_ms <median over runs> ms  (receipt of a frame -> its targets sent)
+  RESULT live_handler_cpu_p50_ms <median CPU per frame, receipt to published message> ms
+  RESULT live_handler_cpu_p99_ms <its 99th percentile> ms
   RESULT live_opt_q_max_diff <max |opt_q live - opt_q assess --optimize| over runs> rad
          (runs that dropped frames are compared with the online optimisation of the handled
          frames instead, since a skipped frame changes the warm start)
@@ -32,8 +39,10 @@ import numpy as np
 
 from ergotasks.assess import add_online_optimisation, assess_recording
 from ergotasks.human.ik import model_from_markers, solve_ik
-from ergotasks.io.recording import read_csv
-from ergotasks.live import LiveOptions, run_live, scenario_grasps
+from ergotasks.io.recording import MARKER_NAMES, read_csv
+from ergotasks.live import LiveOptions, LiveProcessor, run_live, scenario_grasps
+from ergotasks.live.live import _defaults
+from ergotasks.live.schema import decode_markers, encode_markers, encode_targets
 from ergotasks.posture.online import optimize_recording
 
 REPO = Path(__file__).resolve().parents[1]
@@ -45,6 +54,33 @@ def free_url() -> str:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+
+def handler_cpu_ms(recording, options: LiveOptions, frames: int) -> np.ndarray:
+    """CPU time [ms] per frame of decode, :meth:`LiveProcessor.compute` and encode (what
+    ``live`` does between a frame's receipt and its publication), frames 0..frames-1."""
+    n = min(frames, recording.n_frames)
+    messages = [
+        encode_markers(
+            k, recording.time[k], {m: recording.markers[m][k] for m in MARKER_NAMES},
+            sent_unix_s=0.0,
+        )
+        for k in range(n)
+    ]  # fmt: skip
+    proc = LiveProcessor(options)
+    proc.warm_up()
+    out = np.empty(n)
+    for k, data in enumerate(messages):
+        t0 = time.thread_time()
+        frame = decode_markers(data)
+        handled = proc.compute(frame)
+        encode_targets(
+            frame, status=handled.status, reason=handled.reason, latency_ms=0.0,
+            **_defaults(handled.targets, proc),
+        )  # fmt: skip
+        out[k] = 1e3 * (time.thread_time() - t0)
+        proc.row(handled)
+    return out
 
 
 def main() -> int:
@@ -63,6 +99,8 @@ def main() -> int:
     print(f"baseline assess --optimize: {base_ms:.2f} ms per frame (whole recording, offline)")
     model = model_from_markers(recording)
     grasps = scenario_grasps(REPO / "scenarios" / "default.yaml")
+    cpu = handler_cpu_ms(recording, LiveOptions(model=model, grasps=grasps), args.frames)
+    print(f"handler CPU per frame: p50 {np.median(cpu):.2f}, p99 {np.percentile(cpu, 99):.2f} ms")
     exe = [sys.executable, "-m", "ergotasks.cli"]
     handled, p50, p99, diffs = [], [], [], []
     for run in range(args.runs):
@@ -103,6 +141,8 @@ def main() -> int:
     print(f"RESULT live_handled {int(np.median(handled))} frames")
     print(f"RESULT live_latency_p50_ms {np.median(p50):.2f} ms")
     print(f"RESULT live_latency_p99_ms {np.median(p99):.2f} ms")
+    print(f"RESULT live_handler_cpu_p50_ms {np.median(cpu):.2f} ms")
+    print(f"RESULT live_handler_cpu_p99_ms {np.percentile(cpu, 99):.2f} ms")
     print(f"RESULT live_opt_q_max_diff {max(diffs):.1e} rad")
     return 0
 
