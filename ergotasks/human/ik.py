@@ -15,6 +15,9 @@ such frames at once, analytic Jacobian), and the active limits are reported. Deg
 directions (upper arm pointing straight forward or back, elbow fully straight) leave one angle
 free; it is set to 0 and the frame is still exact.
 
+:func:`solve_frame_ik` is the same IK for one frame (``live``), on Python floats where the
+closed form is exact, :func:`solve_ik` itself elsewhere.
+
 Bad frames (NaN or missing marker, zero-length segment, segment lengths that disagree with the
 model by more than a tolerance, undefined torso frame, an IK residual above
 :data:`MAX_IK_RESIDUAL`) are flagged with a reason; their angles are NaN. IK never raises for

@@ -1,11 +1,12 @@
 """``ergotasks live``: the online system of the paper on a live marker stream.
 
-Per handled frame: IK with a fixed human model, the worst-arm score, eq. 8 warm-started from
-the previous frame's optimum (the rule of :func:`ergotasks.posture.online.optimize_recording`:
-the previous optimum is the solver's first iterate, reset after an unusable frame; one
+Per handled frame: IK with a fixed human model (:func:`ergotasks.human.ik.solve_frame_ik`),
+the worst-arm score, eq. 8 warm-started from the previous frame's optimum (the rule of
+:func:`ergotasks.posture.online.optimize_recording`: the previous optimum is the solver's
+first iterate, reset after an unusable frame; one
 :class:`~ergotasks.posture.backends.placo_backend.PlacoPostureSolver` for the whole stream),
 the robot targets of the scenario's object (:func:`ergotasks.posegen.generate_robot_targets`),
-one message on ``--publish`` and one row of ``live.csv``.
+one message on ``--publish`` and then (off the latency path) one row of ``live.csv``.
 
 The human model is measured from the first usable frame (or from ``model_from``, a
 recording). Its segment lengths are then fixed, as in ``assess`` (whose model is the median
@@ -126,8 +127,9 @@ def _columns(variant: str, targets: bool) -> list[str]:
 
 
 class LiveProcessor:
-    """The per-frame computation of ``live`` (no sockets): :meth:`handle` one decoded frame,
-    get its row and its targets message."""
+    """The per-frame computation of ``live`` (no sockets): :meth:`compute` a decoded frame
+    (what its targets message needs), then :meth:`row` its ``live.csv`` row (after the
+    publication); :meth:`handle` does both."""
 
     def __init__(self, options: LiveOptions) -> None:
         self.options = options
