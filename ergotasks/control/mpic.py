@@ -105,6 +105,7 @@ from ergotasks.control.qp import (
 )
 from ergotasks.control.tasks import (
     MPCTask,
+    OffsetCoefficients,
     StackLayout,
     TaskContext,
     arm_vector,
@@ -499,6 +500,25 @@ class MPIC:
                 )
         self._n_user = sum(int(c.n_rows) for c in self.constraints)
         self.gain = sum(t.gain() for t in self.tasks)
+        # the summed offset when every task's is affine (OffsetCoefficients), else None; then
+        # also the servo law as one product u*_0 = S [X, a_ref, f_e, F/m, F_d/m] + c
+        coefs = [t.offset_coefficients() for t in self.tasks]
+        self._offset_coef = self._servo = None
+        if None not in coefs:
+            summed = []
+            for i, name in enumerate(OffsetCoefficients._fields):
+                v = sum(np.asarray(c[i], dtype=float) for c in coefs)
+                if np.shape(v) not in ((), (n_u,)) or not np.all(np.isfinite(v)):
+                    raise InputError(
+                        f"offset_coefficients().{name} of the MPIC tasks must be finite, "
+                        f"shape ({n_u},); got {np.shape(v)}"
+                    )
+                summed.append(np.broadcast_to(v, (n_u,)).copy())
+            self._offset_coef = oc = OffsetCoefficients(*summed)
+            self._servo = (
+                np.hstack([-self.gain, *(np.diag(oc[i]) for i in (0, 1, 3, 2))]),
+                oc.constant,
+            )
         self.qeq = equivalent_weight(self.tasks, p.arm("weight_split").reshape(-1))
         self._inv_mass = 1.0 / p.arm("mass").reshape(-1)
         self._ulim = p.arm("input_limit").reshape(-1)
@@ -516,9 +536,11 @@ class MPIC:
             )
         self._build_prediction(n, n_u, n_x)
         self._build_qp(n, n_u, n_x)
+        self._build_fast_check()
         self.stats = MPICStats()
         self.log: list[StepRecord] = []
         self._last = None
+        self._pending = None  # inputs of the last step when it took the unconstrained path
         self.last_solution: np.ndarray | None = None  # QP variables of the last step
         self._plan: tuple[float, np.ndarray] | None = None  # (time, delta_0..N-1) last success
 
@@ -657,12 +679,10 @@ class MPIC:
         """Times t + k dt, k = 0..N, at which :meth:`step` samples a callable reference [s]."""
         return t + self.params.dt * np.arange(self.horizon + 1)
 
-    def _reference(self, t: float, reference) -> tuple[np.ndarray, np.ndarray]:
+    def _reference(self, reference) -> tuple[np.ndarray, np.ndarray]:
         n, m = self.horizon, self.params.dim
         if reference is None:
             return np.zeros((n + 1, 2, m)), np.zeros((n, 2, m))
-        if callable(reference) and not isinstance(reference, ReferenceWindow):
-            reference = reference(self.reference_times(t))
         vel = np.asarray(reference.velocity, dtype=float)
         acc = np.asarray(reference.acceleration, dtype=float)
         if (
@@ -746,11 +766,17 @@ class MPIC:
         Returns:
             u*_0, ``(n_u,)``.
         """
+        if self._servo is not None:
+            matrix, const = self._servo
+            return matrix @ np.concatenate((x, a_ref, f, wrench, fd)) + const
         ctx = TaskContext(a_ref[None], f[None], fd[None], wrench[None])
-        u = -(self.gain @ x)
-        for t in self.tasks:
-            u += t.offset(ctx)[0]
-        return u
+        return self._offset(ctx)[0] - self.gain @ x
+
+    def _offset(self, context: TaskContext) -> np.ndarray:
+        """The summed task offsets h over the horizon, ``(N, n_u)``."""
+        if self._offset_coef is not None:
+            return self._offset_coef.apply(context)
+        return sum(t.offset(context) for t in self.tasks)
 
     def per_mass(self, wrench: np.ndarray) -> np.ndarray:
         """A stacked wrench ``(n_u,)`` [N, N m] divided by the nominal mass (``F / mass``)."""
@@ -793,44 +819,19 @@ class MPIC:
             :class:`ControlResult`.
         """
         t_start = time.perf_counter()
-        p, lay = self.params, self.layout
-        n, n_u = self.horizon, lay.n_u
-        x0 = lay.stack_state(state)
-        vel, acc = self._reference(t, reference)
-        wr = self._wrench(force, "force")
-        f = wr if force_acceleration is None else self._acceleration(force_acceleration)
-        fd = self._wrench(desired_force, "desired_force")
-        a_ref = acc.reshape(n, n_u)
-        ctx = TaskContext(
-            a_ref,
-            np.broadcast_to(f, (n, n_u)),
-            np.broadcast_to(fd, (n, n_u)),
-            np.broadcast_to(wr, (n, n_u)),
-        )
-        h = sum(t_.offset(ctx) for t_ in self.tasks)
-        u_star0 = h[0] - self.gain @ x0
-        z = h + f - a_ref  # the closed loop's known input besides delta
+        p = self.params
+        if callable(reference) and not isinstance(reference, ReferenceWindow):
+            reference = reference(self.reference_times(t))
+        inputs = (state, force, reference, desired_force, force_acceleration, joints)
+        if self._w_fast is not None and fail is None:
+            res = self._unconstrained_step(t, inputs, with_plan, t_start)
+            if res is not None:
+                return res
         self.stats.steps += 1
-
-        rows = self._rows
-        if rows.index.size:
-            if np.max(np.abs(z - z[0])) <= 1e-12 * (1.0 + np.max(np.abs(z[0]))):
-                c0 = self._psi_x_r @ x0 + self._psi_z_r_sum @ z[0]
-            else:
-                c0 = self._psi_x_r @ x0 + self._psi_z_r @ z.reshape(-1)
-            c0 = c0 + np.where(self._is_u, h.reshape(-1)[self._h_index], 0.0)
-            vflat = vel[1:].reshape(-1)
-            vr = np.where(rows.vref >= 0, vflat[np.maximum(rows.vref, 0)], 0.0)
-            # row value (physical) = c0 + M delta must lie in [-lim - vr, lim - vr]
-            hi = (rows.limit - vr - c0) / rows.limit
-            lo = (-rows.limit - vr - c0) / rows.limit
-        else:
-            hi = lo = np.zeros(0)
-        with np.errstate(invalid="ignore"):
-            blo = np.where(self._box_finite, (-self._ulim - u_star0) / self._uscale, -np.inf)
-            bhi = np.where(self._box_finite, (self._ulim - u_star0) / self._uscale, np.inf)
-        user = self._user_rows(x0, f - a_ref[0], u_star0, joints)
-        self._last = (x0, h, z, vel, lo, hi, blo, bhi, user)
+        self._pending = None
+        self._last, u_star0 = self._vectors(*inputs)
+        *_, lo, hi, blo, bhi, user = self._last
+        n_u = self.layout.n_u
 
         # Closed-form paths: delta = 0 (the impedance law) and the clipped law (delta_0 on the
         # box, the rest 0) are the optima of relaxations (no bound / box only) of this QP;
@@ -879,7 +880,7 @@ class MPIC:
         lb[off : off + n_u] = blo
         ub[off : off + n_u] = bhi
         if self._n_user:
-            c_mat, l_vec, u_vec = self._with_user_rows(self.solver.problem.C, l_vec, u_vec, user)
+            c_mat, l_vec, u_vec = self._with_user_rows(self.solver.data["C"], l_vec, u_vec, user)
             res = self.solver.solve(C=c_mat, l=l_vec, u=u_vec, lb=lb, ub=ub)
         else:
             res = self.solver.solve(l=l_vec, u=u_vec, lb=lb, ub=ub)
@@ -893,6 +894,184 @@ class MPIC:
             self.stats.over_time += 1
         return self._finish(
             t, res.x, u_star0, status, res.solve_time_s, res.iterations, with_plan, lo, hi, t_start
+        )
+
+    def _vectors(self, state, force, reference, desired_force, force_acceleration, joints):
+        """The step's vectors from its (validated) inputs: ``(x0, h, z, vel, lo, hi, blo, bhi,
+        user)`` with h the summed task offsets ``(N, n_u)``, z the closed loop's known input,
+        lo/hi the normalised row limits, blo/bhi the box on delta_0 and the user's rows."""
+        n, n_u = self.horizon, self.layout.n_u
+        x0 = self.layout.stack_state(state)
+        vel, acc = self._reference(reference)
+        wr = self._wrench(force, "force")
+        f = wr if force_acceleration is None else self._acceleration(force_acceleration)
+        fd = self._wrench(desired_force, "desired_force")
+        a_ref = acc.reshape(n, n_u)
+        ctx = TaskContext(
+            a_ref,
+            np.broadcast_to(f, (n, n_u)),
+            np.broadcast_to(fd, (n, n_u)),
+            np.broadcast_to(wr, (n, n_u)),
+        )
+        h = self._offset(ctx)
+        u_star0 = h[0] - self.gain @ x0
+        z = h + f - a_ref  # the closed loop's known input besides delta
+        rows = self._rows
+        if rows.index.size:
+            if np.max(np.abs(z - z[0])) <= 1e-12 * (1.0 + np.max(np.abs(z[0]))):
+                c0 = self._psi_x_r @ x0 + self._psi_z_r_sum @ z[0]
+            else:
+                c0 = self._psi_x_r @ x0 + self._psi_z_r @ z.reshape(-1)
+            c0 = c0 + np.where(self._is_u, h.reshape(-1)[self._h_index], 0.0)
+            vflat = vel[1:].reshape(-1)
+            vr = np.where(rows.vref >= 0, vflat[np.maximum(rows.vref, 0)], 0.0)
+            # row value (physical) = c0 + M delta must lie in [-lim - vr, lim - vr]
+            hi = (rows.limit - vr - c0) / rows.limit
+            lo = (-rows.limit - vr - c0) / rows.limit
+        else:
+            hi = lo = np.zeros(0)
+        with np.errstate(invalid="ignore"):
+            blo = np.where(self._box_finite, (-self._ulim - u_star0) / self._uscale, -np.inf)
+            bhi = np.where(self._box_finite, (self._ulim - u_star0) / self._uscale, np.inf)
+        user = self._user_rows(x0, f - a_ref[0], u_star0, joints)
+        return (x0, h, z, vel, lo, hi, blo, bhi, user), u_star0
+
+    def _last_vectors(self, caller: str) -> tuple:
+        """The last step's vectors (computed now if that step took the unconstrained path)."""
+        if self._last is None:
+            if self._pending is None:
+                raise InputError(f"{caller} needs a previous step()")
+            self._last = self._vectors(*self._pending)[0]
+        return self._last
+
+    def _build_fast_check(self) -> None:
+        """The unconstrained step as one product ``y = W v`` (module docstring, Finding).
+
+        With every task's offset affine in the context (:meth:`MPCTask.offset_coefficients`),
+        the impedance law u*_0, the predicted rows at delta = 0 (each plus its reference
+        velocity, divided by its limit) and u*_0 / input_limit are linear in the inputs
+        ``v = [X0, F, F_d, f_e, a_ref,0..N-1, v_ref,1..N, 1]``, so ``W`` is composed here once.
+        delta = 0 is the QP's optimum when every scaled row lies in [-1, 1]. The last row of W
+        sums v: it is finite exactly when every input is (one check for all of them).
+        ``self._w_fast`` is None when a task has a general offset, with user constraints, with
+        ``fast_paths=False`` or the closed-form solver.
+        """
+        p, lay = self.params, self.layout
+        n, n_u, n_x = self.horizon, lay.n_u, lay.n_x
+        self._w_fast = None
+        if not p.fast_paths or p.solver == "closed_form" or self._n_user or self._servo is None:
+            return
+        ca, cf, cd, cw, c1 = self._offset_coef
+        inv_m = self._inv_mass
+        # column blocks of v
+        sizes = [n_x, n_u, n_u, n_u, n * n_u, n * n_u, 1]
+        edges = np.concatenate([[0], np.cumsum(sizes)])
+        cols = {
+            k: slice(int(a), int(b))
+            for k, a, b in zip(
+                ("x", "F", "Fd", "fe", "a", "v", "1"), edges[:-1], edges[1:], strict=True
+            )
+        }
+        nv = int(edges[-1])
+
+        def block(k: str, mat: np.ndarray) -> np.ndarray:
+            out = np.zeros((mat.shape[0], nv))
+            out[:, cols[k]] = mat
+            return out
+
+        tile = lambda d: np.tile(np.diag(d), (n, 1))  # noqa: E731  (N n_u, n_u)
+        # h (N n_u) = Ca a + Cf f_e + Cd F_d / m + Cw F / m + c; z = h + f_e - a
+        dh = (
+            block("a", np.kron(np.eye(n), np.diag(ca)))
+            + block("fe", tile(cf))
+            + block("Fd", tile(cd * inv_m))
+            + block("F", tile(cw * inv_m))
+            + block("1", np.tile(c1, n)[:, None])
+        )
+        dz = dh + block("fe", tile(np.ones(n_u))) - block("a", np.eye(n * n_u))
+        u0 = dh[:n_u] - block("x", self.gain)
+        rows = self._rows
+        sel_u = np.zeros((rows.index.size, n * n_u))
+        sel_u[np.flatnonzero(self._is_u), self._h_index[self._is_u]] = 1.0
+        sel_v = np.zeros((rows.index.size, n * n_u))
+        has_v = rows.vref >= 0
+        sel_v[np.flatnonzero(has_v), rows.vref[has_v]] = 1.0
+        val = (
+            self._psi_x_r @ block("x", np.eye(n_x))
+            + self._psi_z_r @ dz
+            + sel_u @ dh
+            + block("v", sel_v)
+        ) / rows.limit[:, None]
+        box = u0[self._box_finite] / self._ulim[self._box_finite, None]
+        self._w_fast = np.ascontiguousarray(np.vstack([u0, val, box, np.ones((1, nv))]))
+        self._n_check = val.shape[0] + box.shape[0]
+        self._zeros_arm = np.zeros((2, p.dim))
+        self._one = np.ones(1)
+        self._no_bounds = np.zeros((2, p.dim), dtype=np.int8)
+        self._no_bounds.flags.writeable = False
+        self._zero_plan = np.zeros(n * n_u)
+        self._zero_plan.flags.writeable = False
+
+    def _unconstrained_step(self, t, inputs, with_plan, t_start) -> ControlResult | None:
+        """The step when delta = 0 is feasible (status UNCONSTRAINED), from one product
+        (:meth:`_build_fast_check`); None when a bound binds or an input is malformed (the
+        full step then solves the QP or raises the input error)."""
+        state, force, reference, desired_force, force_acceleration, _ = inputs
+        n, m = self.horizon, self.params.dim
+        arm = (2, m)
+        x = np.asarray(state, dtype=float)
+        if x.shape != (2, 2 * m):
+            return None
+        if reference is None:
+            vel = acc = None
+        else:
+            vel = np.asarray(reference.velocity, dtype=float)
+            acc = np.asarray(reference.acceleration, dtype=float)
+            if vel.shape != (n + 1, *arm) or acc.ndim != 3 or acc.shape[0] < n:
+                return None
+            if acc.shape[1:] != arm:
+                return None
+            vel, acc = vel[1:], acc[:n]
+        zeros = self._zeros_arm
+        big = np.zeros(n * 2 * m) if reference is None else None
+        wrench = zeros if force is None else np.asarray(force, dtype=float)
+        fd = zeros if desired_force is None else np.asarray(desired_force, dtype=float)
+        if force_acceleration is None:
+            fe = wrench * self._inv_mass.reshape(arm) if force is not None else zeros
+        else:
+            fe = np.asarray(force_acceleration, dtype=float)
+        if wrench.shape != arm or fd.shape != arm or fe.shape != arm:
+            return None
+        v = np.concatenate(
+            (
+                x,
+                wrench,
+                fd,
+                fe,
+                big if acc is None else acc,
+                big if vel is None else vel,
+                self._one,
+            ),
+            axis=None,
+        )
+        y = self._w_fast @ v
+        n_u = 2 * m
+        if not math.isfinite(y[-1]) or (self._n_check and not np.abs(y[n_u:-1]).max() <= 1.0):
+            return None
+        self.stats.steps += 1
+        self.stats.unconstrained += 1
+        u_star0 = y[:n_u].reshape(arm)
+        self._pending = inputs
+        self._last = None
+        self.last_solution = np.zeros(self.problem.n)
+        self._plan = (t, self._zero_plan)
+        active = ActiveBounds(self._no_bounds, 0, 0, 0, 0.0, 0)
+        plan = self.predict() if with_plan else None
+        step_time = time.perf_counter() - t_start
+        status = SolveStatus.UNCONSTRAINED
+        self.log.append(StepRecord(t, status, 0.0, 0, False, step_time * 1e6))
+        return ControlResult(
+            u_star0.copy(), status, 0.0, 0, active, False, u_star0, plan, step_time, ""
         )
 
     def _user_rows(
@@ -1035,9 +1214,7 @@ class MPIC:
         Returns:
             :class:`Prediction` with inputs ``(N, 2, dim)`` and states ``(N + 1, 2, 2 dim)``.
         """
-        if self._last is None:
-            raise InputError("predict() needs a previous step()")
-        x0, h, z, *_ = self._last
+        x0, h, z, *_ = self._last_vectors("predict()")
         n, n_x, m = self.horizon, self.layout.n_x, self.params.dim
         xv = np.zeros(self.problem.n) if x is None else np.asarray(x, float)
         y = self._psi_x @ x0 + self._psi_z @ z.reshape(-1) + self._m @ xv[self._off :]
@@ -1051,9 +1228,7 @@ class MPIC:
         Variables ``[eps (soft mode only), delta_hat]``, delta = input_limit * delta_hat per
         component; for cross-checking back ends on the same problem.
         """
-        if self._last is None:
-            raise InputError("last_problem() needs a previous step()")
-        *_, lo, hi, blo, bhi, user = self._last
+        *_, lo, hi, blo, bhi, user = self._last_vectors("last_problem()")
         l_vec, u_vec = self._row_bounds(lo, hi)
         lb, ub = self.problem.lb.copy(), self.problem.ub.copy()
         lb[self._off : self._off + self.layout.n_u] = blo
@@ -1065,7 +1240,7 @@ class MPIC:
 
     def command_from_solution(self, x: np.ndarray) -> np.ndarray:
         """u_0 per arm ``(2, dim)`` for QP variables ``x`` of :meth:`last_problem`."""
-        x0, h, *_ = self._last
+        x0, h, *_ = self._last_vectors("command_from_solution()")
         u0 = (
             h[0]
             - self.gain @ x0

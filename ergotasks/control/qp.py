@@ -221,6 +221,7 @@ class QPSettings:
     active_set_tol: float = 1e-8
     kkt_tol: float = 1e-10
     mu_in: float | None = 1e-3
+    active_set_changes: int = 8
 
     def __post_init__(self) -> None:
         if not (self.eps_abs > 0 and self.eps_infeasible > 0 and self.duality_gap > 0):
@@ -375,7 +376,8 @@ def _finite(v: np.ndarray) -> np.ndarray:
 
 class ActiveSetKKT:
     """Optimality certificate of a guessed active set (an exact "polish" of an approximate
-    solution, as in OSQP's solution polishing, Stellato et al. 2020, sec. 4.2).
+    solution, as in OSQP's solution polishing, Stellato et al. 2020, sec. 4.2), and a short
+    active-set search from a guess.
 
     The rows ``F = [C; I]`` (general rows, then the box) with bounds ``lo = [l; lb]``,
     ``hi = [u; ub]``; an active set is row indices ``a`` with sides (upper or lower bound).
@@ -383,26 +385,22 @@ class ActiveSetKKT:
 
         (F_a H^-1 F_a^T) y = F_a x_u - b,   x = x_u - H^-1 F_a^T y,   x_u = -H^-1 g
 
-    which satisfies stationarity ``H x + g + F_a^T y = 0`` and ``F_a x = b`` by
-    construction (the Cholesky factor of ``F_a H^-1 F_a^T`` is refused when its reciprocal
-    condition number is below ``1e-10``, so the solve is accurate). x is *the* optimum (KKT
-    conditions; H is positive definite) when, with ``tol = kkt_tol``, it is primal feasible,
-    ``lo - tol <= F x <= hi + tol`` (absolute: rows of unit norm, as the MPIC's), and the
-    multipliers have the right sign, ``y >= -tol (1 + |y|_inf)`` at upper bounds, ``<=``
-    its negative at lower ones, free where ``lo == hi`` (dual feasibility). y uses ProxSuite's
-    sign convention (z > 0 at an upper bound).
-
-    The factor of the last active set is kept (H and C are fixed between updates), so
-    certifying the same active set again costs a few vector operations (few numpy calls:
-    each costs 1-5 us here).
+    which satisfies stationarity ``H x + g + F_a^T y = 0`` by construction; the solve is
+    accepted when ``|F_a x - b| <= tol`` (so the active rows hold; a singular or badly
+    conditioned system fails this test). x is *the* optimum (KKT conditions; H is positive
+    definite) when, with ``tol = kkt_tol``, it is primal feasible, ``lo - tol <= F x <= hi +
+    tol`` (absolute: rows of unit norm, as the MPIC's), and the multipliers have the right
+    sign, ``y >= -tol (1 + |y|_inf)`` at upper bounds, ``<=`` its negative at lower ones, free
+    where ``lo == hi`` (dual feasibility). y uses ProxSuite's sign convention (z > 0 at an
+    upper bound). The system of the last active set is kept (H and C are fixed between
+    updates), so certifying the same set again costs a few vector operations (few numpy
+    calls: each costs 1-5 us here).
     """
-
-    _RCOND = 1e-10
 
     def __init__(self, solver: QPSolver) -> None:
         from scipy.linalg import lapack
 
-        self._lapack = lapack
+        self._posv = lapack.dposv
         self._s = solver
         h = solver.data["H"]
         self._diag = solver.diagonal
@@ -414,54 +412,90 @@ class ActiveSetKKT:
         """Recompute what depends on ``C`` and ``g`` if they are in ``changed``."""
         d = self._s.data
         if "C" in changed:
-            self._f = np.vstack([d["C"], np.eye(self._s.n)])
+            self._f = f = np.vstack([d["C"], np.eye(self._s.n)])
+            self._fh = f * self._hinv if self._diag else f @ self._hinv  # F H^-1
             self._key = None
         if "g" in changed:
             g = d["g"]
             self._xu = -(self._hinv * g) if self._diag else -(self._hinv @ g)
-            self._key = None
+        if changed & {"g", "C"}:
+            self._fxu = self._f @ self._xu
 
-    def _factor(self, act: np.ndarray, upper: np.ndarray) -> bool:
-        """Factor ``F_a H^-1 F_a^T`` of the active set; False if it is (nearly) singular."""
-        self._key = (act, upper)
-        a = self._f[act]
-        ah = a * self._hinv if self._diag else a @ self._hinv
-        s = ah @ a.T
-        c, info = self._lapack.dpotrf(s, lower=False)
-        ok = info == 0 and self._lapack.dpocon(c, np.max(np.abs(s).sum(axis=0)))[0] > self._RCOND
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(lo, hi, [lo; hi])`` of the rows ``[C; I]``."""
+        d = self._s.data
+        bnd = np.concatenate((d["l"], d["lb"], d["u"], d["ub"]))
         rows = self._f.shape[0]
-        self._fac = (ok, c, ah, a @ self._xu, np.where(upper, 1.0, -1.0), act + rows * upper)
-        return ok
+        return bnd[:rows], bnd[rows:], bnd
+
+    def _point(self, act, upper, bnd):
+        """KKT point of the active set: ``(x, ys, fx)`` with ys the multipliers times the
+        side's sign (>= 0 when dual feasible) and fx = F x; None when the active rows do not
+        hold at it (dependent rows, an infinite active bound)."""
+        if not act.size:
+            return self._xu, act, self._fxu
+        if self._key is None or self._key[0] is not act or self._key[1] is not upper:
+            fa, fha = self._f[act], self._fh[act]
+            sign = np.where(upper, 1.0, -1.0)
+            self._key = (act, upper, fha, fha @ fa.T, act + self._f.shape[0] * upper, sign)
+        _, _, fha, s, bidx, sign = self._key
+        b = bnd[bidx]
+        _, y, info = self._posv(s, self._fxu[act] - b, lower=False)
+        if info != 0:
+            return None
+        x = self._xu - y @ fha
+        fx = self._f @ x
+        if not abs(fx[act] - b).max() <= self._s.settings.kkt_tol:
+            return None
+        return x, y * sign, fx
 
     def certify(self, act: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
         """The optimum x if the active set ``act`` (indices into ``[C; I]``, sides
         ``upper``) is optimal for the current data (after :meth:`refresh`), else ``None``.
-        Pass the same arrays again to reuse the factor."""
-        d, tol = self._s.data, self._s.settings.kkt_tol
-        bnd = np.concatenate((d["l"], d["lb"], d["u"], d["ub"]))
-        rows = self._f.shape[0]
-        lo, hi = bnd[:rows], bnd[rows:]
-        x = self._xu
-        if act.size:
-            if self._key is None or self._key[0] is not act or self._key[1] is not upper:
-                self._factor(act, upper)
-            ok, c, ah, axu, sign, bidx = self._fac
-            if not ok:
-                return None  # dependent active rows
-            y, _ = self._lapack.dpotrs(c, axu - bnd[bidx], lower=False)
-            ymax = float(np.max(np.abs(y)))
-            if not ymax < math.inf:
-                return None  # an infinite active bound (NaN fails the comparison too)
-            ys = y * sign
-            if not np.min(ys) >= -tol * (1.0 + ymax):
-                wrong = ys < -tol * (1.0 + ymax)
-                if not np.all(lo[act][wrong] == hi[act][wrong]):
-                    return None
-            x = x - y @ ah
-        fx = self._f @ x
-        if not (np.max(fx - hi) <= tol and np.max(lo - fx) <= tol):
-            return None
-        return x
+        Pass the same arrays again to reuse the product of the set."""
+        found = self.search(act, upper, 0)
+        return None if found is None else found[0]
+
+    def search(self, act: np.ndarray, upper: np.ndarray, max_changes: int):
+        """Active-set iterations from a guess (a primal-dual active-set step, as in
+        Hintermueller, Ito, Kunisch, SIAM J. Optim. 13(3), 2002): while the KKT point of the
+        set is not optimal, drop the active rows whose multiplier has the wrong sign and add
+        the violated rows (on their violated side), at most ``max_changes`` times (0: certify
+        the guess only). Only a certified point is returned, so a poor guess costs time, never
+        accuracy.
+
+        Returns:
+            ``(x, act, upper, changes)`` with x certified optimal, or None (no certified
+            point within ``max_changes``, or a set whose rows do not hold).
+        """
+        tol = self._s.settings.kkt_tol
+        lo, hi, bnd = self._bounds()
+        for changes in range(max_changes + 1):
+            pt = self._point(act, upper, bnd)
+            if pt is None:
+                return None
+            x, ys, fx = pt
+            over, under = fx - hi, lo - fx
+            v_max = max(float(over.max()), float(under.max()))
+            if not v_max < math.inf:
+                return None  # NaN
+            y_ok = not ys.size or ys.min() >= -tol * (1.0 + float(abs(ys).max()))
+            if not y_ok:  # wrong signs, except on equality rows (free multipliers)
+                keep = (ys >= -tol * (1.0 + float(abs(ys).max()))) | (lo[act] == hi[act])
+                y_ok = bool(keep.all())
+            if v_max <= tol and y_ok:
+                return x, act, upper, changes
+            if changes == max_changes:
+                return None
+            if not y_ok:
+                act, upper = act[keep], upper[keep]
+            if v_max > tol:
+                add_hi, add_lo = np.flatnonzero(over > tol), np.flatnonzero(under > tol)
+                act = np.concatenate((act, add_hi, add_lo))
+                upper = np.concatenate(
+                    (upper, np.ones(add_hi.size, dtype=bool), np.zeros(add_lo.size, dtype=bool))
+                )
+        return None
 
     def active(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Active set (indices into ``[C; I]``, upper side) read from multipliers ``z``."""
@@ -599,10 +633,12 @@ class ProxsuiteSolver(QPSolver):
         if kkt is not None:
             kkt.refresh(changed)
         if kkt is not None and self._act is not None:
-            x = kkt.certify(*self._act)
-            if x is not None:
+            found = kkt.search(*self._act, st.active_set_changes)
+            if found is not None:
+                x, act, upper, n_changes = found
+                self._act = (act, upper)
                 self._stale |= changed
-                return x, SolveStatus.SOLVED, 0, False, 1, True
+                return x, SolveStatus.SOLVED, n_changes, False, 1, True
         self._act = None
         mode = st.reset_mu
         reset = mode == "always" or (mode == "adaptive" and self._reset_next)

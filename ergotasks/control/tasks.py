@@ -40,10 +40,14 @@ unit mass: stiffness [1/s^2], damping [1/s]; commands are accelerations [m/s^2, 
 Weights are positive per-component diagonals.
 
 Adding a task. Subclass :class:`MPCTask` and give its constant gain G (:meth:`MPCTask.gain`,
-``(n_u, n_x)``) and its offset over the horizon (:meth:`MPCTask.offset`, from the
-:class:`TaskContext`); hand the list to :class:`ergotasks.control.MPIC` (``tasks=``). The
-controller sums the targets (the impedance law) and the weights (``Qeq``), so nothing else
-changes; the simulation's 1 kHz servo law is the same sum (``examples/custom_mpc_task.py``).
+``(n_u, n_x)``) and its offset over the horizon, either as any function of the
+:class:`TaskContext` (:meth:`MPCTask.offset`) or as per-component coefficients of it
+(:meth:`MPCTask.offset_coefficients`, :class:`OffsetCoefficients`); hand the list to
+:class:`ergotasks.control.MPIC` (``tasks=``). The controller sums the targets (the impedance
+law) and the weights (``Qeq``), so nothing else changes; the simulation's 1 kHz servo law is the
+same sum (``examples/custom_mpc_task.py``). When every task gives coefficients, the MPIC folds
+the offsets into its prediction matrices once, and a step on which no bound binds costs one
+matrix-vector product (:mod:`ergotasks.control.mpic`).
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ __all__ = [
     "ForceTask",
     "ImpedanceTask",
     "MPCTask",
+    "OffsetCoefficients",
     "StackLayout",
     "TaskContext",
     "arm_vector",
@@ -174,13 +179,40 @@ class TaskContext(NamedTuple):
     wrench: np.ndarray | None = None
 
 
+class OffsetCoefficients(NamedTuple):
+    """A task offset that is affine in the context, per component (each ``(n_u,)``)::
+
+    offset_k = acceleration_ref * a_ref,k + force * f_e,k + desired_force * F_d,k / m
+               + wrench * F_e,k / m + constant
+    """
+
+    acceleration_ref: np.ndarray
+    force: np.ndarray
+    desired_force: np.ndarray
+    wrench: np.ndarray
+    constant: np.ndarray
+
+    def apply(self, context: TaskContext) -> np.ndarray:
+        """The offset over the horizon, shape ``(N, n_u)``."""
+        c = context
+        w = c.force if c.wrench is None else c.wrench
+        return (
+            self.acceleration_ref * c.acceleration_ref
+            + self.force * c.force
+            + self.desired_force * c.desired_force
+            + self.wrench * w
+            + self.constant
+        )
+
+
 class MPCTask(ABC):
     """One term ``sum_k ||part_k - part*_k||^2_Q`` of the MPIC cost, ``part*_k = offset_k - G X_k``.
 
     (Not :class:`ergotasks.tasks.Task`, which is a task of the posture QP.)
 
-    Subclasses give the constant gain G (:meth:`gain`) and the time-varying offset
-    (:meth:`offset`). The weight Q is a positive diagonal, shape ``(2, dim)`` per arm.
+    Subclasses give the constant gain G (:meth:`gain`) and the time-varying offset: either
+    :meth:`offset_coefficients` (an affine offset; :meth:`offset` then follows from it) or
+    :meth:`offset` itself. The weight Q is a positive diagonal, shape ``(2, dim)`` per arm.
     """
 
     name = "task"
@@ -198,9 +230,26 @@ class MPCTask(ABC):
     def gain(self) -> np.ndarray:
         """G, shape ``(n_u, n_x)`` [1/s^2 on errors, 1/s on error rates]."""
 
-    @abstractmethod
+    def offset_coefficients(self) -> OffsetCoefficients | None:
+        """The offset as :class:`OffsetCoefficients` of the context, or None (default) when
+        :meth:`offset` is some other function of it."""
+        return None
+
     def offset(self, context: TaskContext) -> np.ndarray:
         """Offset of the target, shape ``(N, n_u)`` [m/s^2, rad/s^2]."""
+        coef = self.offset_coefficients()
+        if coef is None:
+            raise NotImplementedError(
+                f"{type(self).__name__} must define offset() or offset_coefficients()"
+            )
+        return coef.apply(context)
+
+    def _coefficients(self, **nonzero) -> OffsetCoefficients:
+        """:class:`OffsetCoefficients` with the given fields, the others zero."""
+        zero = np.zeros(self.layout.n_u)
+        return OffsetCoefficients(
+            *(np.broadcast_to(nonzero.get(k, zero), zero.shape) for k in OffsetCoefficients._fields)
+        )
 
     def target(self, states: np.ndarray, context: TaskContext) -> np.ndarray:
         """part*_k = offset_k - G X_k for states of shape ``(N, n_x)``; shape ``(N, n_u)``."""
@@ -237,8 +286,8 @@ class ImpedanceTask(MPCTask):
     def gain(self) -> np.ndarray:
         return self._gain
 
-    def offset(self, context: TaskContext) -> np.ndarray:
-        return context.acceleration_ref
+    def offset_coefficients(self) -> OffsetCoefficients:
+        return self._coefficients(acceleration_ref=1.0)
 
 
 class CouplingTask(MPCTask):
@@ -284,8 +333,8 @@ class CouplingTask(MPCTask):
     def gain(self) -> np.ndarray:
         return self._gain
 
-    def offset(self, context: TaskContext) -> np.ndarray:
-        return np.zeros_like(context.acceleration_ref)
+    def offset_coefficients(self) -> OffsetCoefficients:
+        return self._coefficients()
 
 
 class ForceTask(MPCTask):
@@ -310,10 +359,8 @@ class ForceTask(MPCTask):
     def gain(self) -> np.ndarray:
         return self._zero
 
-    def offset(self, context: TaskContext) -> np.ndarray:
-        f = context.force
-        w = f if context.wrench is None else context.wrench
-        return -f + self._kf * (w - context.desired_force)
+    def offset_coefficients(self) -> OffsetCoefficients:
+        return self._coefficients(force=-1.0, wrench=self._kf, desired_force=-self._kf)
 
 
 def equivalent_weight(tasks, split_weight) -> np.ndarray:
