@@ -574,7 +574,10 @@ def test_proxsuite_matches_daqp_on_closed_loop_qps(bounded_run):
         u_px = mpic.command_from_solution(x_px)
         u_dq = mpic.command_from_solution(r.x)
         worst = max(worst, float(np.max(np.abs(u_px - u_dq))))
-    assert worst < 1e-6
+    # every answer is a certified KKT point (the previous active set, the active-set search
+    # or ProxSuite's active set), as exact as DAQP's
+    assert worst < 1e-8
+    assert all(r.status.ok for _, _, r in problems)
 
 
 def test_working_set_matches_full_rows(bounded_run):
@@ -907,3 +910,117 @@ def test_force_feedback_with_a_light_apparent_mass_diverges(delay):
     same squeeze, 1 kg and 3 kg were not: COCARRY_GAINS' comment.)"""
     xs, _, _ = _force_loop(0.5, 6.0, delay=delay, seconds=1.0)
     assert not (np.all(np.isfinite(xs)) and np.max(np.abs(xs)) < 0.1)
+
+
+# ----------------------------------------------------------------------------- one-product tick
+class _General(MPCTask):
+    """A paper task behind a general offset (no OffsetCoefficients): the MPIC then sums the
+    offsets every step instead of folding them into one product."""
+
+    def __init__(self, inner):
+        super().__init__(inner.layout, inner.weight)
+        self.name = f"general_{inner.name}"
+        self._inner = inner
+
+    def gain(self):
+        return self._inner.gain()
+
+    def offset(self, context):
+        return np.array(self._inner.offset(context))
+
+
+def _twin_mpics(**kw):
+    params = bounded_params(**kw)
+    fast = MPIC(params)
+    general = MPIC(params, tasks=[_General(t) for t in paper_tasks(params)])
+    return fast, general
+
+
+@pytest.mark.parametrize("force_acceleration", [False, True])
+def test_one_product_tick_equals_the_task_sum(force_acceleration):
+    """The folded tick (one product) and the task-by-task step agree on every step of a
+    closed loop in which bounds bind and release: status, command, law, plan, QP."""
+    fast, general = _twin_mpics()
+    assert fast._w_fast is not None and general._w_fast is None
+    m, dt = 6, fast.params.dt
+    disp = displacement(m)
+    pos, vel = np.zeros((2, m)), np.zeros((2, m))
+
+    def reference(times):
+        _, v, a = min_jerk(times, 1.0, disp)
+        return ReferenceWindow(v, a)
+
+    statuses = set()
+    for i in range(700):
+        t = i * dt
+        pr, vr, _ = min_jerk([t], 1.0, disp)
+        state = np.concatenate([pos - pr[0], vel - vr[0]], axis=1)
+        f = PUSH6 if 0.5 <= t < 0.6 else np.zeros((2, m))
+        fd = np.full((2, m), 0.5)
+        fa = 0.9 * f if force_acceleration else None
+        a = fast.step(t, state, f, reference, desired_force=fd, force_acceleration=fa)
+        b = general.step(t, state, f, reference, desired_force=fd, force_acceleration=fa)
+        assert a.status is b.status
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.u_impedance, b.u_impedance, rtol=0, atol=1e-9)
+        statuses.add(a.status)
+        if i % 50 == 0:
+            pa, pb = fast.predict(), general.predict()
+            np.testing.assert_allclose(pa.states, pb.states, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(fast.last_problem().u, general.last_problem().u, atol=1e-9)
+            x = np.concatenate([[0.0], np.full(fast.problem.n - 1, 0.01)])
+            np.testing.assert_allclose(
+                fast.command_from_solution(x), general.command_from_solution(x), atol=1e-9
+            )
+        servo = (state.reshape(-1), RNG.normal(size=12), RNG.normal(size=12), f.reshape(-1), fd)
+        servo = (*servo[:4], fd.reshape(-1))
+        np.testing.assert_allclose(
+            fast.servo_law(*servo), general.servo_law(*servo), rtol=0, atol=1e-9
+        )
+        u = np.zeros((2, m)) if a.fallback else a.u
+        acc = u + f
+        pos = pos + dt * vel + 0.5 * dt * dt * acc
+        vel = vel + dt * acc
+    assert {SolveStatus.UNCONSTRAINED, SolveStatus.SOLVED} <= statuses
+    assert fast.stats.unconstrained == general.stats.unconstrained > 100
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(state=np.full((2, 12), np.inf)),
+        dict(force=np.array([[np.nan] * 6, [0.0] * 6])),
+        dict(desired_force=np.full((2, 6), np.inf)),
+        dict(force_acceleration=np.full((2, 6), np.nan)),
+        dict(reference="nan"),
+        dict(state=np.zeros((12, 2))),
+        dict(force=np.zeros((6, 2))),
+    ],
+)
+def test_one_product_tick_rejects_bad_inputs(bad):
+    """The one-product tick hands malformed or non-finite inputs to the full step, which
+    names them; no silently wrong command."""
+    mpic = MPIC(bounded_params())
+    n = mpic.horizon
+    kw = dict(state=np.zeros((2, 12)), force=None, desired_force=None, force_acceleration=None)
+    ref = ReferenceWindow(np.zeros((n + 1, 2, 6)), np.zeros((n, 2, 6)))
+    if bad.pop("reference", None):
+        vel = np.zeros((n + 1, 2, 6))
+        vel[n, 1, 4] = np.nan  # the last sample of one component only
+        ref = ReferenceWindow(vel, np.zeros((n, 2, 6)))
+    kw.update(bad)
+    state = kw.pop("state")
+    with pytest.raises(InputError):
+        mpic.step(0.0, state, reference=ref, **kw)
+    assert mpic.step(0.0, np.zeros((2, 12))).status is SolveStatus.UNCONSTRAINED
+
+
+def test_offset_coefficients_must_fit_the_layout():
+    class Bad(ImpedanceTask):
+        def offset_coefficients(self):
+            c = super().offset_coefficients()
+            return c._replace(constant=np.ones(5))
+
+    lay = StackLayout(3)
+    with pytest.raises(InputError, match="offset_coefficients"):
+        MPIC(MPICParams(dim=3), tasks=[Bad(lay, 100.0, 20.0)])

@@ -175,3 +175,94 @@ def test_update_shape_errors():
 def test_settings_validation(kwargs):
     with pytest.raises(InputError):
         QPSettings(**kwargs)
+
+
+def _is_kkt_point(p: QPProblem, x: np.ndarray, tol: float = 1e-9) -> bool:
+    """KKT conditions checked from scratch: feasibility, and multipliers of the rows active at
+    x (least squares on H x + g + F_a^T y = 0) with the right signs and a zero residual."""
+    act, upper = _active_set(p, x, tol)
+    f = np.vstack([p.C, np.eye(p.n)])[act]
+    grad = p.H @ x + p.g
+    y = np.linalg.lstsq(f.T, -grad, rcond=None)[0] if act.size else np.zeros(0)
+    stationary = np.max(np.abs(grad + f.T @ y)) < 1e-7
+    signs = np.all(np.where(upper, y, -y) >= -1e-7)
+    return bool(p.violation(x) < tol and stationary and signs)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("guess", ["dropped", "extra", "both"])
+def test_search_returns_only_the_optimum(seed, guess):
+    """From the optimal active set with a bound left out, an inactive row forced on, or
+    both (nearly as many active rows as variables here, so the search may give up): a point
+    the search returns is a KKT point (checked here) equal to DAQP's."""
+    prob, _ = family(seed, True)
+    ref = DaqpSolver(prob, QPSettings(eps_abs=1e-12)).solve().x
+    kkt = ActiveSetKKT(make_solver("closed_form", prob, QPSettings()))
+    act, upper = _active_set(prob, ref)
+    assert act.size >= 2
+    fx = np.concatenate([prob.C @ ref, ref])
+    slack = np.concatenate([prob.u, prob.ub]) - fx
+    extra = int(np.flatnonzero(slack > 1e-3)[0])
+    if guess in ("dropped", "both"):
+        act, upper = act[1:], upper[1:]
+    if guess in ("extra", "both"):
+        act, upper = np.append(act, extra), np.append(upper, True)
+    assert kkt.search(act, upper, 0) is None  # the guess itself is not optimal
+    found = kkt.search(act, upper, 15)
+    if found is not None:
+        x, _, _, changes = found
+        assert changes >= 1
+        assert _is_kkt_point(prob, x)
+        np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("start", ["empty", "all", "half"])
+def test_search_solves_a_box_projection(start):
+    """min 1/2 |x - t|^2 s.t. lb <= x <= ub, C x <= u (C's rows slack at the answer): the
+    optimum is clip(t, lb, ub); the search reaches it from any active set of the box."""
+    rng = np.random.default_rng(7)
+    n = 12
+    t = rng.normal(scale=2.0, size=n)
+    lb, ub = np.full(n, -1.0), np.full(n, 1.0)
+    c = rng.normal(size=(5, n))
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    u = np.full(5, 1e3)
+    prob = QPProblem(np.eye(n), -t, c, np.full(5, -np.inf), u, lb, ub)
+    kkt = ActiveSetKKT(make_solver("closed_form", prob, QPSettings()))
+    box = 5 + np.arange(n)
+    guesses = {
+        "empty": (np.zeros(0, dtype=int), np.zeros(0, dtype=bool)),
+        "all": (box, np.ones(n, dtype=bool)),
+        "half": (box[::2], t[::2] < 0),  # every other bound, on the wrong side where t < 0
+    }
+    found = kkt.search(*guesses[start], 4)
+    assert found is not None
+    np.testing.assert_allclose(found[0], np.clip(t, lb, ub), rtol=0, atol=1e-12)
+    assert kkt.search(*guesses[start], 0) is None
+
+
+def test_proxsuite_back_end_follows_a_changing_active_set_without_proxsuite():
+    """A bound update makes two more variables clip and releases one: the back end's
+    active-set search answers (ProxSuite's workspace is not called) with the projection."""
+    rng = np.random.default_rng(3)
+    n = 10
+    t = rng.normal(scale=2.0, size=n)
+    c = rng.normal(size=(4, n))
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    lb, ub = np.full(n, -1.0), np.full(n, 1.0)
+    prob = QPProblem(np.eye(n), -t, c, np.full(4, -np.inf), np.full(4, 1e3), lb, ub)
+    px = ProxsuiteSolver(prob, QPSettings())
+    assert px.solve().status.ok
+    calls = []
+    original = px._update
+    px._update = lambda *a, **k: (calls.append(1), original(*a, **k))[1]
+    inside = np.flatnonzero((t > -0.8) & (t < 1.0))  # ub - 0.1 stays above lb
+    clipped = np.flatnonzero(t > 1.0)
+    assert inside.size >= 2 and clipped.size >= 1
+    ub2 = ub.copy()
+    ub2[inside[:2]] = t[inside[:2]] - 0.1
+    ub2[clipped[0]] = t[clipped[0]] + 0.1
+    res = px.solve(ub=ub2)
+    assert res.status.ok and res.warm_active_set and res.iterations >= 1
+    assert not calls
+    np.testing.assert_allclose(res.x, np.clip(t, lb, ub2), rtol=0, atol=1e-12)

@@ -951,8 +951,7 @@ class MPIC:
         the impedance law u*_0, the predicted rows at delta = 0 (each plus its reference
         velocity, divided by its limit) and u*_0 / input_limit are linear in the inputs
         ``v = [X0, F, F_d, f_e, a_ref,0..N-1, v_ref,1..N, 1]``, so ``W`` is composed here once.
-        delta = 0 is the QP's optimum when every scaled row lies in [-1, 1]. The last row of W
-        sums v: it is finite exactly when every input is (one check for all of them).
+        delta = 0 is the QP's optimum when every scaled row lies in [-1, 1].
         ``self._w_fast`` is None when a task has a general offset, with user constraints, with
         ``fast_paths=False`` or the closed-form solver.
         """
@@ -1003,9 +1002,10 @@ class MPIC:
             + block("v", sel_v)
         ) / rows.limit[:, None]
         box = u0[self._box_finite] / self._ulim[self._box_finite, None]
-        self._w_fast = np.ascontiguousarray(np.vstack([u0, val, box, np.ones((1, nv))]))
+        self._w_fast = np.ascontiguousarray(np.vstack([u0, val, box]))
         self._n_check = val.shape[0] + box.shape[0]
         self._zeros_arm = np.zeros((2, p.dim))
+        self._inv_mass_arm = self._inv_mass.reshape(2, p.dim)
         self._one = np.ones(1)
         self._no_bounds = np.zeros((2, p.dim), dtype=np.int8)
         self._no_bounds.flags.writeable = False
@@ -1036,12 +1036,11 @@ class MPIC:
         big = np.zeros(n * 2 * m) if reference is None else None
         wrench = zeros if force is None else np.asarray(force, dtype=float)
         fd = zeros if desired_force is None else np.asarray(desired_force, dtype=float)
-        if force_acceleration is None:
-            fe = wrench * self._inv_mass.reshape(arm) if force is not None else zeros
-        else:
-            fe = np.asarray(force_acceleration, dtype=float)
+        fe = zeros if force_acceleration is None else np.asarray(force_acceleration, dtype=float)
         if wrench.shape != arm or fd.shape != arm or fe.shape != arm:
             return None
+        if force_acceleration is None and force is not None:
+            fe = wrench * self._inv_mass_arm
         v = np.concatenate(
             (
                 x,
@@ -1054,9 +1053,11 @@ class MPIC:
             ),
             axis=None,
         )
+        if not np.isfinite(v).all():
+            return None
         y = self._w_fast @ v
         n_u = 2 * m
-        if not math.isfinite(y[-1]) or (self._n_check and not np.abs(y[n_u:-1]).max() <= 1.0):
+        if self._n_check and not np.abs(y[n_u:]).max() <= 1.0:
             return None
         self.stats.steps += 1
         self.stats.unconstrained += 1

@@ -457,12 +457,14 @@ class ActiveSetKKT:
         return None if found is None else found[0]
 
     def search(self, act: np.ndarray, upper: np.ndarray, max_changes: int):
-        """Active-set iterations from a guess (a primal-dual active-set step, as in
-        Hintermueller, Ito, Kunisch, SIAM J. Optim. 13(3), 2002): while the KKT point of the
-        set is not optimal, drop the active rows whose multiplier has the wrong sign and add
-        the violated rows (on their violated side), at most ``max_changes`` times (0: certify
-        the guess only). Only a certified point is returned, so a poor guess costs time, never
-        accuracy.
+        """Active-set iterations from a guess: while the KKT point of the set is not optimal,
+        change the set, at most ``max_changes`` times (0: certify the guess only). A change
+        drops the active rows whose multiplier has the wrong sign and adds the violated rows
+        on their violated side (a primal-dual active-set step, Hintermueller, Ito, Kunisch,
+        SIAM J. Optim. 13(3), 2002); when the new set's rows do not hold (e.g. dependent
+        rows), it drops only the most negative multiplier and adds only the most violated row,
+        and keeps to such single exchanges. Only a certified point is returned, so a poor
+        guess costs time, never accuracy.
 
         Returns:
             ``(x, act, upper, changes)`` with x certified optimal, or None (no certified
@@ -470,8 +472,9 @@ class ActiveSetKKT:
         """
         tol = self._s.settings.kkt_tol
         lo, hi, bnd = self._bounds()
+        bulk = True
+        pt = self._point(act, upper, bnd)
         for changes in range(max_changes + 1):
-            pt = self._point(act, upper, bnd)
             if pt is None:
                 return None
             x, ys, fx = pt
@@ -479,23 +482,49 @@ class ActiveSetKKT:
             v_max = max(float(over.max()), float(under.max()))
             if not v_max < math.inf:
                 return None  # NaN
-            y_ok = not ys.size or ys.min() >= -tol * (1.0 + float(abs(ys).max()))
-            if not y_ok:  # wrong signs, except on equality rows (free multipliers)
+            keep = None
+            if ys.size and not ys.min() >= -tol * (1.0 + float(abs(ys).max())):
+                # wrong signs, except on equality rows (free multipliers)
                 keep = (ys >= -tol * (1.0 + float(abs(ys).max()))) | (lo[act] == hi[act])
-                y_ok = bool(keep.all())
-            if v_max <= tol and y_ok:
+                if keep.all():
+                    keep = None
+            if v_max <= tol and keep is None:
                 return x, act, upper, changes
             if changes == max_changes:
                 return None
-            if not y_ok:
-                act, upper = act[keep], upper[keep]
-            if v_max > tol:
-                add_hi, add_lo = np.flatnonzero(over > tol), np.flatnonzero(under > tol)
-                act = np.concatenate((act, add_hi, add_lo))
-                upper = np.concatenate(
-                    (upper, np.ones(add_hi.size, dtype=bool), np.zeros(add_lo.size, dtype=bool))
-                )
+            step = (act, upper, ys, keep, over, under, v_max > tol, tol)
+            new = self._exchange(*step, bulk)
+            pt = self._point(*new, bnd)
+            if pt is None and bulk:
+                bulk = False
+                new = self._exchange(*step, bulk)
+                pt = self._point(*new, bnd)
+            act, upper = new
         return None
+
+    @staticmethod
+    def _exchange(act, upper, ys, keep, over, under, violated, tol, bulk):
+        """The next active set of :meth:`search` (``keep``: rows with right-signed
+        multipliers, None for all)."""
+        if keep is not None:
+            if not bulk:
+                drop = int(np.argmin(np.where(keep, np.inf, ys)))
+                keep = np.ones(act.size, dtype=bool)
+                keep[drop] = False
+            act, upper = act[keep], upper[keep]
+        if violated:
+            if bulk:
+                add_hi, add_lo = np.flatnonzero(over > tol), np.flatnonzero(under > tol)
+            else:
+                i, j = int(over.argmax()), int(under.argmax())
+                add_hi, add_lo = (
+                    (np.array([i]), act[:0]) if over[i] >= under[j] else (act[:0], np.array([j]))
+                )
+            act = np.concatenate((act, add_hi, add_lo))
+            upper = np.concatenate(
+                (upper, np.ones(add_hi.size, dtype=bool), np.zeros(add_lo.size, dtype=bool))
+            )
+        return act, upper
 
     def active(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Active set (indices into ``[C; I]``, upper side) read from multipliers ``z``."""
