@@ -172,18 +172,26 @@ def report(tag: str, runs: list) -> None:
     worst_p99 = max(np.percentile(r["px"], 99) for r in runs)
     print(
         f"# {tag}: QP variables {r0['n']}, rows {r0['m']}, QP on {qp} of {steps} steps "
-        f"({len(runs)} runs), ProxSuite iterations median {np.median(iters):.0f} max "
+        f"({len(runs)} runs), iterations median {np.median(iters):.0f} max "
         f"{iters.max()}; pooled p99 {np.percentile(px_all, 99):.0f} us, worst-run p99 "
         f"{worst_p99:.0f} us, max {px_all.max():.0f} us; fallbacks per run {fallbacks}"
     )
     warm = np.concatenate([r["warm"] for r in runs]).astype(bool)
     if warm.any():
+        same, searched = warm & (iters == 0), warm & (iters > 0)
         called = px_all[~warm]
-        print(
-            f"# {tag}: previous active set certified on {warm.mean():.1%} of QP steps (no "
-            f"ProxSuite call); the steps that called ProxSuite: median "
-            f"{np.median(called):.0f} us, p99 {np.percentile(called, 99):.0f} us (pooled)"
+        line = (
+            f"# {tag}: QP steps answered by the previous active set {same.mean():.1%}, by the "
+            f"active-set search {searched.mean():.1%}, by ProxSuite {(~warm).mean():.1%}"
         )
+        if searched.any():
+            line += (
+                f"; search median {np.median(px_all[searched]):.0f} us, "
+                f"{np.mean(iters[searched]):.1f} changes"
+            )
+        if called.size:
+            line += f"; ProxSuite median {np.median(called):.0f} us, max {called.max():.0f} us"
+        print(line)
     print(f"RESULT mpic_median_us_{tag} {med:.1f} us")
     print(f"RESULT mpic_p99_us_{tag} {p99:.1f} us")
     print(f"RESULT mpic_cpu_p99_us_{tag} {_median_of(runs, 'cpu', 99):.1f} us")
@@ -196,8 +204,77 @@ def report(tag: str, runs: list) -> None:
         print(f"RESULT mpic_daqp_max_du_{tag} {max(max(r['du']) for r in runs):.2e} m/s^2")
 
 
+def tick_benchmark(rounds: int = 15, calls: int = 400) -> None:
+    """The unconstrained MPIC tick (no bound binds: status UNCONSTRAINED) against the bare
+    product of its matrix, ``W v`` (``MPIC._build_fast_check``, the columns W uses), and
+    against the same step with the task offsets summed task by task (tasks with a general
+    offset: the full step, which every tick took before the offsets were folded into W).
+    Inputs as in ``bench/sim.py``'s tick: state, wrench, reference window, desired wrench,
+    f_e. Interleaved rounds, median of the per-call wall time (thread CPU time as a comment).
+    """
+    from ergotasks.control import MPCTask, paper_tasks
+
+    class General(MPCTask):
+        def __init__(self, inner):
+            super().__init__(inner.layout, inner.weight)
+            self._inner = inner
+
+        def gain(self):
+            return self._inner.gain()
+
+        def offset(self, context):
+            return self._inner.offset(context)
+
+    params = scenario_params(6, 20)
+    fast = MPIC(params)
+    general = MPIC(params, tasks=[General(t) for t in paper_tasks(params)])
+    rng = np.random.default_rng(1)
+    n = params.horizon
+    window = ReferenceWindow(
+        0.01 * rng.standard_normal((n + 1, 2, 6)), 0.1 * rng.standard_normal((n, 2, 6))
+    )
+    state = 1e-4 * rng.standard_normal((2, 12))
+    wrench, fd, fe = (rng.standard_normal((2, 6)) for _ in range(3))
+    w = fast._w_fast
+    v = rng.standard_normal(w.shape[1])
+
+    def tick(mpic):
+        return lambda: mpic.step(
+            0.0, state, wrench, window, desired_force=fd, force_acceleration=fe
+        )
+
+    cases = {"tick": tick(fast), "task_sum": tick(general), "product": lambda: w @ v}
+    assert fast.step(0.0, state, wrench, window, fd, False, fe).status is SolveStatus.UNCONSTRAINED
+    wall = {k: [] for k in cases}
+    cpu = {k: [] for k in cases}
+    gc.collect()
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            for k, fn in cases.items():
+                c0, t0 = time.thread_time(), time.perf_counter()
+                for _ in range(calls):
+                    fn()
+                wall[k].append((time.perf_counter() - t0) / calls * 1e6)
+                cpu[k].append((time.thread_time() - c0) / calls * 1e6)
+    finally:
+        gc.enable()
+    med = {k: float(np.median(wall[k])) for k in cases}
+    med_cpu = {k: float(np.median(cpu[k])) for k in cases}
+    print(
+        f"# unconstrained tick: W {w.shape[0]}x{w.shape[1]}; thread CPU medians: tick "
+        f"{med_cpu['tick']:.1f} us, product {med_cpu['product']:.1f} us, task by task "
+        f"{med_cpu['task_sum']:.1f} us"
+    )
+    print(f"RESULT mpic_tick_unconstrained_us {med['tick']:.1f} us")
+    print(f"RESULT mpic_tick_product_us {med['product']:.1f} us")
+    print(f"RESULT mpic_tick_vs_product {med['tick'] / med['product']:.2f} x")
+    print(f"RESULT mpic_tick_task_sum_us {med['task_sum']:.1f} us")
+
+
 def main() -> None:
     t0 = time.perf_counter()
+    tick_benchmark()
     for horizon in (10, 20, 50):
         report(f"N{horizon}", repeated(scenario_params(6, horizon)))
     report("N20_position", repeated(scenario_params(3, 20)))

@@ -951,7 +951,8 @@ class MPIC:
         the impedance law u*_0, the predicted rows at delta = 0 (each plus its reference
         velocity, divided by its limit) and u*_0 / input_limit are linear in the inputs
         ``v = [X0, F, F_d, f_e, a_ref,0..N-1, v_ref,1..N, 1]``, so ``W`` is composed here once.
-        delta = 0 is the QP's optimum when every scaled row lies in [-1, 1].
+        delta = 0 is the QP's optimum when every scaled row lies in [-1, 1]. Only the columns
+        of the inputs W uses are kept (``self._w_cols``: most reference samples enter no row).
         ``self._w_fast`` is None when a task has a general offset, with user constraints, with
         ``fast_paths=False`` or the closed-form solver.
         """
@@ -1002,7 +1003,9 @@ class MPIC:
             + block("v", sel_v)
         ) / rows.limit[:, None]
         box = u0[self._box_finite] / self._ulim[self._box_finite, None]
-        self._w_fast = np.ascontiguousarray(np.vstack([u0, val, box]))
+        w = np.vstack([u0, val, box])
+        self._w_cols = np.flatnonzero(np.any(w != 0.0, axis=0))  # the inputs W uses
+        self._w_fast = np.ascontiguousarray(w[:, self._w_cols])
         self._n_check = val.shape[0] + box.shape[0]
         self._zeros_arm = np.zeros((2, p.dim))
         self._inv_mass_arm = self._inv_mass.reshape(2, p.dim)
@@ -1033,7 +1036,6 @@ class MPIC:
                 return None
             vel, acc = vel[1:], acc[:n]
         zeros = self._zeros_arm
-        big = np.zeros(n * 2 * m) if reference is None else None
         wrench = zeros if force is None else np.asarray(force, dtype=float)
         fd = zeros if desired_force is None else np.asarray(desired_force, dtype=float)
         fe = zeros if force_acceleration is None else np.asarray(force_acceleration, dtype=float)
@@ -1041,23 +1043,17 @@ class MPIC:
             return None
         if force_acceleration is None and force is not None:
             fe = wrench * self._inv_mass_arm
+        if acc is None:
+            acc = vel = np.zeros(n * 2 * m)
         v = np.concatenate(
-            (
-                x,
-                wrench,
-                fd,
-                fe,
-                big if acc is None else acc,
-                big if vel is None else vel,
-                self._one,
-            ),
-            axis=None,
+            (x.ravel(), wrench.ravel(), fd.ravel(), fe.ravel(), acc.ravel(), vel.ravel(), self._one)
         )
-        if not np.isfinite(v).all():
+        # v . v is finite iff every input is (short of |v| > 1e154, which takes the full step)
+        if not math.isfinite(v.dot(v)):
             return None
-        y = self._w_fast @ v
+        y = self._w_fast @ v.take(self._w_cols)
         n_u = 2 * m
-        if self._n_check and not np.abs(y[n_u:]).max() <= 1.0:
+        if self._n_check and not abs(y[n_u:]).max() <= 1.0:
             return None
         self.stats.steps += 1
         self.stats.unconstrained += 1
