@@ -51,11 +51,20 @@ Problem size (measured on the 2-core machine, ``bench/mpic.py``):
   only, and ``min_sensitivity`` drops the rows that the command can hardly move (the tube
   one step ahead at dt = 1 ms): 240 rows at N = 20 instead of 1416.
 * The QP back end (:class:`ergotasks.control.qp.ProxsuiteSolver`) first certifies the
-  previous step's active set at the new bounds (KKT system with a kept factor; in the
-  benchmark's closed loop the active set is unchanged on most QP steps) and calls ProxSuite
-  only when that fails; the certified solution is exact, so it agrees with DAQP to ~1e-10.
-  The QP settings' ``working_set`` (default off) hands ProxSuite only the rows that can bind
-  (row generation, :class:`ergotasks.control.qp.WorkingSetSolver`).
+  previous step's active set at the new bounds (KKT system; in the benchmark's closed loop
+  the active set is unchanged on most QP steps), then tries a few active-set changes from it
+  (``QPSettings.active_set_changes``), and calls ProxSuite only when neither gives a
+  certified optimum; a certified solution is exact, so it agrees with DAQP to ~1e-10. The QP
+  settings' ``working_set`` (default off) hands ProxSuite only the rows that can bind (row
+  generation, :class:`ergotasks.control.qp.WorkingSetSolver`).
+
+One product per unconstrained step. When every task's offset is affine in its inputs
+(:meth:`ergotasks.control.tasks.MPCTask.offset_coefficients`; the paper's tasks are), u*_0,
+every predicted row at delta = 0 and the box on u_0 are one linear map of the step's inputs,
+composed at construction (``_build_fast_check``): a step on which no bound binds is one
+product and a comparison (status UNCONSTRAINED, the QP's vectors computed only when asked
+for, e.g. by :meth:`MPIC.predict`); any other step, and tasks with a general offset, take the
+full step. The 1 kHz :meth:`MPIC.servo_law` is likewise one product.
 
 Figures (ProxSuite and DAQP medians, p99, ratio): ``bench/README.md``.
 

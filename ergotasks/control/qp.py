@@ -196,6 +196,9 @@ class QPSettings:
             ``duality_gap`` only when neither is certified.
         active_set_eps: ProxSuite ``eps_abs`` of the solve whose active set is certified.
         active_set_tol: Multipliers with ``|z|`` above this count as active.
+        active_set_changes: Changes of the active set that :meth:`ActiveSetKKT.search` may
+            try from the previous solution's before ProxSuite is called (0: certify the
+            previous active set only).
         kkt_tol: Tolerance of the certificate (:class:`ActiveSetKKT`): primal violation
             ``<= kkt_tol`` (absolute, rows of unit norm), wrong-signed multipliers
             ``>= -kkt_tol (1 + |y|_inf)``.
@@ -268,8 +271,9 @@ class QPResult(NamedTuple):
         passes: Solves of the working-set wrapper (1 without it).
         cpu_time_s: CPU time of this thread over the same span [s]; unlike the wall time it
             excludes time the process was preempted by others.
-        warm_active_set: True when the previous solution's active set was certified optimal
-            (ProxSuite was not called; ``iterations`` is 0).
+        warm_active_set: True when the previous solution's active set, or one reached from it
+            by the active-set search, was certified optimal (ProxSuite was not called;
+            ``iterations`` is the number of active-set changes).
     """
 
     x: np.ndarray
@@ -380,21 +384,23 @@ class ActiveSetKKT:
     active-set search from a guess.
 
     The rows ``F = [C; I]`` (general rows, then the box) with bounds ``lo = [l; lb]``,
-    ``hi = [u; ub]``; an active set is row indices ``a`` with sides (upper or lower bound).
-    With ``b`` the active bounds, the equality-constrained QP gives::
+    ``hi = [u; ub]`` are written one-sided, ``D x >= d`` with ``D = [F; -F]``,
+    ``d = [lo; -hi]`` (index i < r: row i at its lower bound, r + i: at its upper bound; r
+    rows). For an active set ``a`` of those, the equality-constrained QP gives::
 
-        (F_a H^-1 F_a^T) y = F_a x_u - b,   x = x_u - H^-1 F_a^T y,   x_u = -H^-1 g
+        (D_a H^-1 D_a^T) lam = d_a - D_a x_u,   x = x_u + H^-1 D_a^T lam,   x_u = -H^-1 g
 
-    which satisfies stationarity ``H x + g + F_a^T y = 0`` by construction; the solve is
-    accepted when ``|F_a x - b| <= tol`` (so the active rows hold; a singular or badly
+    which satisfies stationarity ``H x + g - D_a^T lam = 0`` by construction; the solve is
+    accepted when ``|D_a x - d_a| <= tol`` (the active rows hold; a singular or badly
     conditioned system fails this test). x is *the* optimum (KKT conditions; H is positive
-    definite) when, with ``tol = kkt_tol``, it is primal feasible, ``lo - tol <= F x <= hi +
-    tol`` (absolute: rows of unit norm, as the MPIC's), and the multipliers have the right
-    sign, ``y >= -tol (1 + |y|_inf)`` at upper bounds, ``<=`` its negative at lower ones, free
-    where ``lo == hi`` (dual feasibility). y uses ProxSuite's sign convention (z > 0 at an
-    upper bound). The system of the last active set is kept (H and C are fixed between
-    updates), so certifying the same set again costs a few vector operations (few numpy
-    calls: each costs 1-5 us here).
+    definite) when, with ``tol = kkt_tol``, it is primal feasible, ``D x >= d - tol``
+    (absolute: rows of unit norm, as the MPIC's), and dual feasible,
+    ``lam >= -tol (1 + |lam|_inf)`` (free where ``lo == hi``). In ProxSuite's convention
+    (z > 0 at an upper bound) z = lam at upper bounds and -lam at lower ones. The system of the
+    last active set is kept (H and C are fixed between updates), so certifying the same set
+    again costs a few vector operations (few numpy calls: each costs 1-5 us here).
+
+    Public active sets are ``(act, upper)``: row indices into ``[C; I]`` and their sides.
     """
 
     def __init__(self, solver: QPSolver) -> None:
@@ -410,126 +416,129 @@ class ActiveSetKKT:
 
     def refresh(self, changed: frozenset) -> None:
         """Recompute what depends on ``C`` and ``g`` if they are in ``changed``."""
-        d = self._s.data
+        d, n = self._s.data, self._s.n
         if "C" in changed:
-            self._f = f = np.vstack([d["C"], np.eye(self._s.n)])
-            self._fh = f * self._hinv if self._diag else f @ self._hinv  # F H^-1
+            f = np.vstack([d["C"], np.eye(n)])
+            self._r = f.shape[0]
+            self._d = dm = np.vstack([f, -f])  # D
+            dh = dm * self._hinv if self._diag else dm @ self._hinv  # D H^-1
+            self._ddh = np.hstack([dm, dh])  # one gather gives both of an active set
             self._key = None
         if "g" in changed:
             g = d["g"]
             self._xu = -(self._hinv * g) if self._diag else -(self._hinv @ g)
         if changed & {"g", "C"}:
-            self._fxu = self._f @ self._xu
+            self._dxu = self._d @ self._xu
 
-    def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(lo, hi, [lo; hi])`` of the rows ``[C; I]``."""
-        d = self._s.data
-        bnd = np.concatenate((d["l"], d["lb"], d["u"], d["ub"]))
-        rows = self._f.shape[0]
-        return bnd[:rows], bnd[rows:], bnd
+    def _rhs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``d`` and ``d - D x_u``."""
+        dat = self._s.data
+        d = np.concatenate((dat["l"], dat["lb"], -dat["u"], -dat["ub"]))
+        return d, d - self._dxu
 
-    def _point(self, act, upper, bnd):
-        """KKT point of the active set: ``(x, ys, fx)`` with ys the multipliers times the
-        side's sign (>= 0 when dual feasible) and fx = F x; None when the active rows do not
-        hold at it (dependent rows, an infinite active bound)."""
-        if not act.size:
-            return self._xu, act, self._fxu
-        if self._key is None or self._key[0] is not act or self._key[1] is not upper:
-            fa, fha = self._f[act], self._fh[act]
-            sign = np.where(upper, 1.0, -1.0)
-            self._key = (act, upper, fha, fha @ fa.T, act + self._f.shape[0] * upper, sign)
-        _, _, fha, s, bidx, sign = self._key
-        b = bnd[bidx]
-        _, y, info = self._posv(s, self._fxu[act] - b, lower=False)
+    def _point(self, a: np.ndarray, d: np.ndarray, rhs: np.ndarray):
+        """KKT point of the one-sided active set ``a``: ``(x, lam, slack)`` with
+        slack = D x - d; None when the active rows do not hold at it (dependent rows, an
+        infinite active bound)."""
+        if not a.size:
+            return self._xu, self._xu[:0], self._dxu - d
+        if self._key is None or self._key[0] is not a:
+            ddh = self._ddh[a]
+            n = self._s.n
+            dha = ddh[:, n:]
+            self._key = (a, dha, dha @ ddh[:, :n].T)
+        _, dha, s = self._key
+        _, lam, info = self._posv(s, rhs[a], lower=False)
         if info != 0:
             return None
-        x = self._xu - y @ fha
-        fx = self._f @ x
-        if not abs(fx[act] - b).max() <= self._s.settings.kkt_tol:
+        x = self._xu + lam @ dha
+        slack = self._d @ x - d
+        if not abs(slack[a]).max() <= self._s.settings.kkt_tol:
             return None
-        return x, y * sign, fx
+        return x, lam, slack
+
+    def _one_sided(self, act: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        return np.asarray(act, dtype=int) + self._r * np.asarray(upper, dtype=bool)
 
     def certify(self, act: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
         """The optimum x if the active set ``act`` (indices into ``[C; I]``, sides
-        ``upper``) is optimal for the current data (after :meth:`refresh`), else ``None``.
-        Pass the same arrays again to reuse the product of the set."""
+        ``upper``) is optimal for the current data (after :meth:`refresh`), else ``None``."""
         found = self.search(act, upper, 0)
         return None if found is None else found[0]
 
     def search(self, act: np.ndarray, upper: np.ndarray, max_changes: int):
-        """Active-set iterations from a guess: while the KKT point of the set is not optimal,
-        change the set, at most ``max_changes`` times (0: certify the guess only). A change
-        drops the active rows whose multiplier has the wrong sign and adds the violated rows
-        on their violated side (a primal-dual active-set step, Hintermueller, Ito, Kunisch,
-        SIAM J. Optim. 13(3), 2002); when the new set's rows do not hold (e.g. dependent
-        rows), it drops only the most negative multiplier and adds only the most violated row,
-        and keeps to such single exchanges. Only a certified point is returned, so a poor
-        guess costs time, never accuracy.
+        """:meth:`search_one_sided` on ``(act, upper)``.
 
         Returns:
-            ``(x, act, upper, changes)`` with x certified optimal, or None (no certified
-            point within ``max_changes``, or a set whose rows do not hold).
+            ``(x, act, upper, changes)`` or None.
+        """
+        found = self.search_one_sided(self._one_sided(act, upper), max_changes)
+        if found is None:
+            return None
+        x, a, changes = found
+        return x, a % self._r, a >= self._r, changes
+
+    def search_one_sided(self, a: np.ndarray, max_changes: int):
+        """Active-set iterations from a guess ``a`` (indices into D's rows): while the KKT
+        point of the set is not optimal, change the set, at most ``max_changes`` times (0:
+        certify the guess only). A change drops the rows with a negative multiplier and adds
+        the violated rows (a primal-dual active-set step, Hintermueller, Ito, Kunisch, SIAM J.
+        Optim. 13(3), 2002); when the new set's rows do not hold (e.g. dependent rows), it
+        drops only the most negative multiplier and adds only the most violated row, and
+        keeps to such single exchanges. Only a certified point is returned, so a poor guess
+        costs time, never accuracy.
+
+        Returns:
+            ``(x, a, changes)`` with x certified optimal, or None (no certified point within
+            ``max_changes``, or a set whose rows do not hold).
         """
         tol = self._s.settings.kkt_tol
-        lo, hi, bnd = self._bounds()
+        d, rhs = self._rhs()
         bulk = True
-        pt = self._point(act, upper, bnd)
+        pt = self._point(a, d, rhs)
         for changes in range(max_changes + 1):
             if pt is None:
                 return None
-            x, ys, fx = pt
-            over, under = fx - hi, lo - fx
-            v_max = max(float(over.max()), float(under.max()))
-            if not v_max < math.inf:
-                return None  # NaN
+            x, lam, slack = pt
+            feasible = slack.min() >= -tol
             keep = None
-            if ys.size and not ys.min() >= -tol * (1.0 + float(abs(ys).max())):
-                # wrong signs, except on equality rows (free multipliers)
-                keep = (ys >= -tol * (1.0 + float(abs(ys).max()))) | (lo[act] == hi[act])
+            if lam.size and not lam.min() >= -tol * (1.0 + float(abs(lam).max())):
+                keep = lam >= -tol * (1.0 + float(abs(lam).max()))
+                r = self._r
+                keep |= d[a % r] == -d[a % r + r]  # equality rows have free multipliers
                 if keep.all():
                     keep = None
-            if v_max <= tol and keep is None:
-                return x, act, upper, changes
+            if feasible and keep is None:
+                return x, a, changes
             if changes == max_changes:
                 return None
-            step = (act, upper, ys, keep, over, under, v_max > tol, tol)
-            new = self._exchange(*step, bulk)
-            pt = self._point(*new, bnd)
+            new = self._exchange(a, lam, keep, slack, feasible, tol, bulk)
+            pt = self._point(new, d, rhs)
             if pt is None and bulk:
                 bulk = False
-                new = self._exchange(*step, bulk)
-                pt = self._point(*new, bnd)
-            act, upper = new
+                new = self._exchange(a, lam, keep, slack, feasible, tol, bulk)
+                pt = self._point(new, d, rhs)
+            a = new
         return None
 
     @staticmethod
-    def _exchange(act, upper, ys, keep, over, under, violated, tol, bulk):
-        """The next active set of :meth:`search` (``keep``: rows with right-signed
-        multipliers, None for all)."""
+    def _exchange(a, lam, keep, slack, feasible, tol, bulk) -> np.ndarray:
+        """The next active set of :meth:`search_one_sided` (``keep``: the rows with a
+        multiplier of the right sign, None for all)."""
         if keep is not None:
-            if not bulk:
-                drop = int(np.argmin(np.where(keep, np.inf, ys)))
-                keep = np.ones(act.size, dtype=bool)
-                keep[drop] = False
-            act, upper = act[keep], upper[keep]
-        if violated:
             if bulk:
-                add_hi, add_lo = np.flatnonzero(over > tol), np.flatnonzero(under > tol)
+                a = a[keep]
             else:
-                i, j = int(over.argmax()), int(under.argmax())
-                add_hi, add_lo = (
-                    (np.array([i]), act[:0]) if over[i] >= under[j] else (act[:0], np.array([j]))
-                )
-            act = np.concatenate((act, add_hi, add_lo))
-            upper = np.concatenate(
-                (upper, np.ones(add_hi.size, dtype=bool), np.zeros(add_lo.size, dtype=bool))
-            )
-        return act, upper
+                a = np.delete(a, int(np.argmin(np.where(keep, np.inf, lam))))
+        if not feasible:
+            add = np.flatnonzero(slack < -tol) if bulk else [int(np.argmin(slack))]
+            a = np.concatenate((a, add))
+        return a
 
-    def active(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Active set (indices into ``[C; I]``, upper side) read from multipliers ``z``."""
+    def active(self, z: np.ndarray) -> np.ndarray:
+        """One-sided active set (indices into D's rows) read from ProxSuite's multipliers."""
         act = np.flatnonzero(np.abs(z) > self._s.settings.active_set_tol)
-        return act, z[act] > 0
+        return act + self._r * (z[act] > 0)
 
 
 class ProxsuiteSolver(QPSolver):
@@ -538,8 +547,10 @@ class ProxsuiteSolver(QPSolver):
     With ``settings.active_set`` (default) a solve goes (each step only if the one before
     did not give a certified optimum, :class:`ActiveSetKKT`):
 
-    1. the previous solution's active set at the new data (no ProxSuite call: in the MPIC's
-       closed loop the active set stays the same on most steps);
+    1. the previous solution's active set at the new data, and if it is not optimal up to
+       ``active_set_changes`` changes of it (:meth:`ActiveSetKKT.search`; no ProxSuite call:
+       in the MPIC's closed loop the active set stays the same or changes by a row or two on
+       most steps; ``iterations`` is then the number of changes);
     2. ProxSuite warm-started at the loose tolerance ``active_set_eps`` (1-2 iterations),
        then the certificate of its active set;
     3. ProxSuite continued at ``eps_abs`` with the duality-gap check, its active set
@@ -571,7 +582,7 @@ class ProxsuiteSolver(QPSolver):
         self._cold = None  # built on first need
         self._reset_next = False
         self._stale: set = set()  # data changed since the warm workspace's last update
-        self._act = None  # active set of the last certified solution
+        self._act = None  # one-sided active set of the last certified solution
 
     def _build(self, guess, tight: bool):
         dense = self._px.dense
@@ -650,11 +661,11 @@ class ProxsuiteSolver(QPSolver):
 
     def _certified(self, z: np.ndarray):
         """Certificate of the active set read from ProxSuite's multipliers ``z``."""
-        act, upper = self._kkt.active(z)
-        x = self._kkt.certify(act, upper)
-        if x is not None:
-            self._act = (act, upper)
-        return x
+        found = self._kkt.search_one_sided(self._kkt.active(z), 0)
+        if found is None:
+            return None
+        self._act = found[1]
+        return found[0]
 
     def _solve(self, changed):
         st = self.settings
@@ -662,10 +673,9 @@ class ProxsuiteSolver(QPSolver):
         if kkt is not None:
             kkt.refresh(changed)
         if kkt is not None and self._act is not None:
-            found = kkt.search(*self._act, st.active_set_changes)
+            found = kkt.search_one_sided(self._act, st.active_set_changes)
             if found is not None:
-                x, act, upper, n_changes = found
-                self._act = (act, upper)
+                x, self._act, n_changes = found
                 self._stale |= changed
                 return x, SolveStatus.SOLVED, n_changes, False, 1, True
         self._act = None
