@@ -93,11 +93,13 @@ def test_constraint_rows_agree_between_back_ends():
 
 
 def test_inactive_constraint_changes_nothing():
-    """A row that never binds: every step takes the closed-form path, u is the law exactly."""
+    """A row that never binds: every step takes the closed-form path, u is the law (without
+    constraints the law comes from the one-product tick, with them from the task sum: the
+    same numbers up to rounding)."""
     errors, _, results, _ = _push_run([_SpeedCap(100.0)], seconds=0.2)
     assert {r.status for r in results} == {SolveStatus.UNCONSTRAINED}
     free, _, _, _ = _push_run(None, seconds=0.2)
-    np.testing.assert_array_equal(errors, free)
+    np.testing.assert_allclose(errors, free, rtol=1e-13, atol=0)
 
 
 def test_example_wall_stops_the_hand():
