@@ -1024,3 +1024,22 @@ def test_offset_coefficients_must_fit_the_layout():
     lay = StackLayout(3)
     with pytest.raises(InputError, match="offset_coefficients"):
         MPIC(MPICParams(dim=3), tasks=[Bad(lay, 100.0, 20.0)])
+
+
+def test_plan_after_a_one_product_tick_ignores_later_changes_to_the_inputs():
+    """predict() after an unconstrained tick is computed from the tick's own copy of the
+    inputs: the caller reusing its arrays does not change it."""
+    mpic = MPIC(bounded_params())
+    n = mpic.horizon
+    state = np.full((2, 12), 1e-4)
+    force = np.full((2, 6), 0.5)
+    vel = np.full((n + 1, 2, 6), 0.01)
+    ref = ReferenceWindow(vel, np.full((n, 2, 6), 0.1))
+    assert mpic.step(0.0, state, force, ref).status is SolveStatus.UNCONSTRAINED
+    expected = MPIC(bounded_params())
+    expected.step(0.0, state.copy(), force.copy(), ReferenceWindow(vel.copy(), ref[1].copy()))
+    state[:] = 1.0
+    force[:] = 9.0
+    vel[:] = 3.0
+    np.testing.assert_allclose(mpic.predict().states, expected.predict().states, atol=1e-15)
+    np.testing.assert_allclose(mpic.last_problem().u, expected.last_problem().u, atol=1e-15)

@@ -549,7 +549,7 @@ class MPIC:
         self.stats = MPICStats()
         self.log: list[StepRecord] = []
         self._last = None
-        self._pending = None  # inputs of the last step when it took the unconstrained path
+        self._pending = None  # input vector v of the last step if it took the one-product path
         self.last_solution: np.ndarray | None = None  # QP variables of the last step
         self._plan: tuple[float, np.ndarray] | None = None  # (time, delta_0..N-1) last success
 
@@ -946,11 +946,20 @@ class MPIC:
         return (x0, h, z, vel, lo, hi, blo, bhi, user), u_star0
 
     def _last_vectors(self, caller: str) -> tuple:
-        """The last step's vectors (computed now if that step took the unconstrained path)."""
+        """The last step's vectors; after an unconstrained step computed now from its input
+        vector v (a copy, so later changes to the caller's arrays do not enter)."""
         if self._last is None:
             if self._pending is None:
                 raise InputError(f"{caller} needs a previous step()")
-            self._last = self._vectors(*self._pending)[0]
+            n, m, n_x, n_u = self.horizon, self.params.dim, self.layout.n_x, self.layout.n_u
+            parts = np.split(self._pending[:-1], np.cumsum([n_x, n_u, n_u, n_u, n * n_u]))
+            x, wrench, fd, fe, acc, vel = parts
+            arm = (2, m)
+            # v_ref,0 enters no row (v holds v_ref,1..N): zero here
+            vel = np.concatenate([np.zeros(n_u), vel]).reshape(n + 1, *arm)
+            window = ReferenceWindow(vel, acc.reshape(n, *arm))
+            args = (x.reshape(2, 2 * m), wrench.reshape(arm), window, fd.reshape(arm))
+            self._last = self._vectors(*args, fe.reshape(arm), None)[0]
         return self._last
 
     def _build_fast_check(self) -> None:
@@ -1067,7 +1076,7 @@ class MPIC:
         self.stats.steps += 1
         self.stats.unconstrained += 1
         u_star0 = y[:n_u].reshape(arm)
-        self._pending = inputs
+        self._pending = v
         self._last = None
         self.last_solution = np.zeros(self.problem.n)
         self._plan = (t, self._zero_plan)
