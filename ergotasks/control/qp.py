@@ -420,7 +420,8 @@ class ActiveSetKKT:
         if "C" in changed:
             f = np.vstack([d["C"], np.eye(n)])
             self._r = f.shape[0]
-            self._d = dm = np.vstack([f, -f])  # D
+            self._f = f
+            dm = np.vstack([f, -f])  # D
             dh = dm * self._hinv if self._diag else dm @ self._hinv  # D H^-1
             self._ddh = np.hstack([dm, dh])  # one gather gives both of an active set
             self._key = None
@@ -428,7 +429,8 @@ class ActiveSetKKT:
             g = d["g"]
             self._xu = -(self._hinv * g) if self._diag else -(self._hinv @ g)
         if changed & {"g", "C"}:
-            self._dxu = self._d @ self._xu
+            fxu = self._f @ self._xu
+            self._dxu = np.concatenate((fxu, -fxu))
 
     def _rhs(self) -> tuple[np.ndarray, np.ndarray]:
         """``d`` and ``d - D x_u``."""
@@ -452,7 +454,8 @@ class ActiveSetKKT:
         if info != 0:
             return None
         x = self._xu + lam @ dha
-        slack = self._d @ x - d
+        fx = self._f @ x  # D x = [F x; -F x]: half the product (BLAS threads start later)
+        slack = np.concatenate((fx, -fx)) - d
         if not abs(slack[a]).max() <= self._s.settings.kkt_tol:
             return None
         return x, lam, slack
