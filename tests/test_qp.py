@@ -171,7 +171,16 @@ def test_update_shape_errors():
         solver.solve(H=np.eye(N))
 
 
-@pytest.mark.parametrize("kwargs", [dict(kkt_tol=0.0), dict(active_set_eps=-1.0), dict(mu_in=-1.0)])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(kkt_tol=0.0),
+        dict(active_set_eps=-1.0),
+        dict(mu_in=-1.0),
+        dict(active_set_changes=-1),
+        dict(active_set_changes=1.5),
+    ],
+)
 def test_settings_validation(kwargs):
     with pytest.raises(InputError):
         QPSettings(**kwargs)

@@ -249,6 +249,11 @@ class QPSettings:
             raise InputError(f"QPSettings.working_set must be >= 1 or None, got {self.working_set}")
         if self.working_set_passes < 1 or not self.working_set_margin >= 0:
             raise InputError("QPSettings.working_set_passes must be >= 1, margin >= 0")
+        if int(self.active_set_changes) != self.active_set_changes or self.active_set_changes < 0:
+            raise InputError(
+                f"QPSettings.active_set_changes must be an integer >= 0, got "
+                f"{self.active_set_changes}"
+            )
         mu = 1.0 if self.mu_in is None else self.mu_in
         tols = (self.active_set_eps, self.active_set_tol, self.kkt_tol, mu)
         if not all(t > 0 and math.isfinite(t) for t in tols):
@@ -499,7 +504,7 @@ class ActiveSetKKT:
         d, rhs = self._rhs()
         bulk = True
         pt = self._point(a, d, rhs)
-        for changes in range(max_changes + 1):
+        for changes in range(int(max_changes) + 1):
             if pt is None:
                 return None
             x, lam, slack = pt
@@ -555,7 +560,7 @@ class ProxsuiteSolver(QPSolver):
        in the MPIC's closed loop the active set stays the same or changes by a row or two on
        most steps; ``iterations`` is then the number of changes);
     2. ProxSuite warm-started at the loose tolerance ``active_set_eps`` (1-2 iterations),
-       then the certificate of its active set;
+       then the certificate of its active set (with the same search from it);
     3. ProxSuite continued at ``eps_abs`` with the duality-gap check, its active set
        certified if possible (else ProxSuite's own solution), and a cold retry on failure.
 
@@ -663,8 +668,9 @@ class ProxsuiteSolver(QPSolver):
             qp.update(**kw)
 
     def _certified(self, z: np.ndarray):
-        """Certificate of the active set read from ProxSuite's multipliers ``z``."""
-        found = self._kkt.search_one_sided(self._kkt.active(z), 0)
+        """Certified optimum from the active set read from ProxSuite's multipliers ``z`` (with
+        up to ``active_set_changes`` changes of it), or None."""
+        found = self._kkt.search_one_sided(self._kkt.active(z), self.settings.active_set_changes)
         if found is None:
             return None
         self._act = found[1]
