@@ -12,11 +12,14 @@ thread CPU time: it leaves out the time the process was preempted, so a large ga
 the two means another process competed for the cores.
 
 ProxSuite back end (:class:`ergotasks.control.qp.ProxsuiteSolver`): a QP step first checks
-whether the previous solution's active set is still optimal (KKT certificate on all rows, the
-factor kept); only if not is ProxSuite called (loose tolerance, its active set certified, a
-tight solve last). The comment line says on how many QP steps ProxSuite was called and what
-those steps cost; ``N20_proxsuite_always`` turns the certificate of the previous active set
-off, so its ratio to DAQP is that of ProxSuite on every QP.
+whether the previous solution's active set is still optimal (KKT certificate on all rows),
+then tries up to 8 changes of it (active-set search, each point certified); only if neither
+gives a certified optimum is ProxSuite called (loose tolerance, its active set certified, a
+tight solve last). A comment line says which path answered what share of the QP steps and what
+they cost ("iterations" are ProxSuite's, or the search's active-set changes);
+``N20_proxsuite_always`` turns the certificate off, so its ratio to DAQP is that of ProxSuite
+on every QP. ``mpic_tick_*``: the unconstrained tick against the bare product of its matrix
+(:func:`tick_benchmark`).
 
 Statistics: each configuration runs ``REPEATS`` times; a RESULT is the median over the runs
 of the per-run statistic (median or p99), so that one run disturbed by another process on
