@@ -22,7 +22,9 @@ the dynamically consistent null space (``N^T tau_0``, N^T = I - J^T Lambda J M^-
 not move the hands: that is the ``- J M^-1 tau_0`` inside the brackets. The paper's law
 (README, NOTES.md restores the qd) omits Lambda: its model error varies with the posture.
 Written for the two 7-DoF arms of CURI (left first); the caller supplies the dynamics terms
-(from pinocchio or MuJoCo) so the law has no model of its own.
+(from pinocchio or MuJoCo) so the law has no model of its own. :func:`arm_torque` is the law of
+one arm in the numba-compatible form the simulation's compiled servo kernel
+(:mod:`ergotasks.sim.kernel`) also runs; :class:`TorqueLaw` calls it per arm.
 """
 
 from __future__ import annotations
@@ -31,9 +33,45 @@ import numpy as np
 
 from ergotasks.exceptions import InputError
 
-__all__ = ["TORQUE_LAWS", "TorqueLaw"]
+__all__ = ["TORQUE_LAWS", "TorqueLaw", "arm_torque"]
 
 TORQUE_LAWS = ("lambda", "paper")
+
+
+def matvec(a, v):
+    """``a @ v``. The compiled kernel (:mod:`ergotasks.sim.kernel`) runs an explicit loop in its
+    place: numba's BLAS call costs about 1 us on these small matrices."""
+    return a @ v
+
+
+def matmul(a, b):
+    """``a @ b`` (see :func:`matvec`)."""
+    return a @ b
+
+
+def arm_torque(
+    lambda_law, jac, jm, lam_inv, u, jdqd, q, v, bias, q_rest, kn, dn, mass, dv, tc, vs, friction,
+    out,
+):  # fmt: skip
+    """The torque law of one arm (module docstring), written into ``out`` (n,) [N m].
+
+    Args:
+        lambda_law: True for ``"lambda"``, False for ``"paper"``.
+        jac: J (6, n). jm: J M^-1 (6, n). lam_inv: Lambda^-1 = J M^-1 J^T (6, 6).
+        u, jdqd: Command and J_dot qd (6,) [m/s^2, rad/s^2].
+        q, v, bias: (n,) [rad, rad/s, N m] (bias = C(q, qd) qd + g).
+        q_rest (n,), kn, dn: Null-space posture task. mass (6,): the paper law's m.
+        dv, tc (n,), vs: Friction compensation (used if ``friction``).
+    """
+    tau0 = kn * (q_rest - q) - dn * v
+    jm_tau0 = matvec(jm, tau0)
+    if lambda_law:
+        force = np.linalg.solve(lam_inv, (u - jdqd) - jm_tau0)
+    else:
+        force = mass * u - np.linalg.solve(lam_inv, jm_tau0)
+    out[:] = matvec(jac.T, force) + tau0 + bias
+    if friction:
+        out += dv * v + tc * np.tanh(v / vs)
 
 
 class TorqueLaw:
@@ -126,13 +164,17 @@ class TorqueLaw:
             q, v: Joint positions [rad] and velocities [rad/s], ``(2 n,)``.
             bias: C(q, qd) qd + g(q), ``(2 n,)`` [N m].
         """
-        tau0 = (self.kn * (self.q_rest - q) - self.dn * v).reshape(2, self.n, 1)
-        jm_tau0 = self._jm @ tau0  # J M^-1 tau_0, (2, 6, 1)
-        if self.law == "lambda":
-            force = np.linalg.solve(self.lam_inv, (u - jdot_qd)[..., None] - jm_tau0)
-        else:
-            force = (self.mass * u)[..., None] - np.linalg.solve(self.lam_inv, jm_tau0)
-        tau = (self._jac_t @ force + tau0).reshape(-1) + bias
-        if self._friction:
-            tau += self.dv * v + self.tc * np.tanh(v / self.vs)
+        n = self.n
+        u = np.ascontiguousarray(u, dtype=float).reshape(2, 6)
+        jdot_qd = np.ascontiguousarray(jdot_qd, dtype=float).reshape(2, 6)
+        q, v, bias = (np.ascontiguousarray(a, dtype=float).reshape(-1) for a in (q, v, bias))
+        tau = np.empty(2 * n)
+        lam = self.law == "lambda"
+        for a in range(2):
+            s = slice(a * n, (a + 1) * n)
+            arm_torque(
+                lam, self._jac[a], self._jm[a], self.lam_inv[a], u[a], jdot_qd[a], q[s], v[s],
+                bias[s], self.q_rest[s], self.kn, self.dn, self.mass[a], self.dv[s], self.tc[s],
+                self.vs, self._friction, tau[s],
+            )  # fmt: skip
         return tau

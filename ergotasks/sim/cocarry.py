@@ -76,7 +76,6 @@ from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from ergotasks.control import (
@@ -90,7 +89,7 @@ from ergotasks.control import (
     SolveStatus,
 )
 from ergotasks.control.mpic import COCARRY_GAINS
-from ergotasks.control.tasks import paper_tasks
+from ergotasks.control.tasks import CouplingTask, ForceTask, ImpedanceTask, paper_tasks
 from ergotasks.control.torque import TORQUE_LAWS, TorqueLaw
 from ergotasks.exceptions import InputError
 from ergotasks.human import HumanModel, TorsoFrame
@@ -103,8 +102,10 @@ from ergotasks.posegen import (
 )
 from ergotasks.references import MinJerkReference, min_jerk_profile
 from ergotasks.robot import CuriModel
+from ergotasks.sim import kernel
 from ergotasks.sim.human_side import HumanHands, SkeletonTracker, facing_frame
-from ergotasks.sim.plant import DelayLine, PlantModel
+from ergotasks.sim.kernel import arm_chain
+from ergotasks.sim.plant import PlantModel
 from ergotasks.sim.scene import BoxObject, build_scene
 
 __all__ = [
@@ -773,6 +774,7 @@ def run_cocarry(
     human_q_init: np.ndarray | None = None,
     human_q_target: np.ndarray | None = None,
     progress: Callable[[float], None] | None = None,
+    servo_kernel: str | None = None,
 ) -> CoCarryResult:
     """Simulate CURI and a human carrying a box from ``object_init`` to ``object_target``.
 
@@ -792,6 +794,9 @@ def run_cocarry(
         human_q_init, human_q_target: Optional (2, 4) postures [rad] for the skeleton's
             null-space prior (e.g. the posture optimiser's initial and optimised postures).
         progress: Called with the fraction done (0..1) every 100 steps.
+        servo_kernel: ``"numba"`` (the compiled servo step), ``"python"`` (the same functions
+            uncompiled) or None (numba unless unavailable or ``ERGOTASKS_NO_NUMBA=1``), see
+            :mod:`ergotasks.sim.kernel`; the results agree to rounding.
 
     Returns:
         :class:`CoCarryResult`. Its ``summary`` holds: ``status`` ("ok" / "failed: <why>"),
@@ -882,11 +887,13 @@ def run_cocarry(
     k_idx = np.arange(mpic.horizon + 1) * cfg.mpic.dt
 
     # Static pieces.
-    pm, pdata = robot.model, robot.model.createData()
+    kern = _servo_kernel(servo_kernel)
+    pm = robot.model
     fids = list(robot.ee_frame_id)
     sl = [robot.arm_slice(side) for side in SIDES]
     if sl != [slice(0, 7), slice(7, 14)]:
         raise InputError(f"run_cocarry expects the left arm at 0:7 and the right at 7:14, got {sl}")
+    chain = np.stack([arm_chain(pm, list(range(1 + 7 * a, 8 + 7 * a)), fids[a]) for a in range(2)])
     tau_max = np.array(robot.limits.tau_max)
     m_arm = cfg.mpic.arm("mass")  # (2, 6)
     share_nominal = cfg.human_load_share
@@ -902,16 +909,10 @@ def run_cocarry(
         friction_viscous=fc * np.tile(cfg.plant.viscous, 2),
         friction_coulomb=fc * np.tile(cfg.plant.coulomb, 2),
     )
-    zero_v = np.zeros(robot.nv)
     lambda_law = cfg.torque_law == "lambda"
     sensor_wrench = cfg.wrench_source == "sensor"
-    lwa = pin.LOCAL_WORLD_ALIGNED
 
     md, mm = scene.data, scene.model
-    qadr, dadr, act = (
-        _as_slice(a)
-        for a in (scene.joints.qpos_adr, scene.joints.dof_adr, scene.joints.actuator_id)
-    )
     obj_body, oq = scene.object_body, scene.object_qpos
     timeouts = [d for d in cfg.disturbances if d.kind == "qp_timeout"]
     shares = [d for d in cfg.disturbances if d.kind == "load_share"]
@@ -921,215 +922,175 @@ def run_cocarry(
     f_nom = np.array([0.0, 0.0, -0.5 * (1.0 - share_nominal) * weight * (1 + cfg.plant.mass_error)])
     sensor_noise = cfg.plant.sensor()
     lag = cfg.plant.delay_steps(dt)
-    measure = DelayLine(lag)
     # disturbance observer (lambda law only): the unmeasured acceleration of each hand
     dob = cfg.disturbance_observer is not None and lambda_law
-    d_hat = np.zeros((2, 6))
-    dob_gain = dt / cfg.disturbance_observer if dob else 0.0
-    # fed the last command, returns the one whose effect the (delayed) velocity change shows
-    u_sent = DelayLine(lag)
-    prev_v_ee: np.ndarray | None = None
-    prev_f_meas = np.zeros((2, 6))
-    u_last = np.zeros((2, 6))
-    ee_sites = [int(scene.model.site(f"{side}_ee").id) for side in SIDES]
     ulim = mpic_params.arm("input_limit").reshape(-1)
     ulim2 = ulim.reshape(2, 6)
-    neg_ulim = -ulim
-    ref_rot_t = np.swapaxes(table.pose[:, :, :3, :3], -1, -2).copy()
-    ref_pos = table.pose[:, :, :3, 3].copy()
-    ref_acc = table.acceleration.reshape(-1, 12)
+    affine = _affine_servo_law(mpic)
 
-    # Records.
-    rec_pos = np.empty((n, 2, 3))
-    rec_rot = np.empty((n, 2, 3, 3))
-    rec_tau = np.empty((n, 14))
-    rec_q = np.empty((n, 14))
-    rec_cmd = np.empty((n, 14))
-    rec_w = np.empty((n, 2, 6))
-    rec_hf = np.empty((n, 2, 3))
-    rec_share = np.empty(n)
-    rec_objq = np.empty((n, 7))
-    rec_fb = np.zeros(n, dtype=bool)
-    rec_u = np.zeros((n, 2, 6))
+    # The kernel's packed arguments (ergotasks.sim.kernel: *_SLOTS).
+    t_step = np.arange(n) * dt
+    tab = np.zeros((n, kernel.TAB_SLOTS["_size"][0] + len(pushes)))
+    share_t = np.full(n, share_nominal)
+    for d in shares:
+        share_t[(d.start <= t_step) & (t_step < d.end)] = d.share
+    _fill(tab, kernel.TAB_SLOTS, "ref_pos", table.pose[:n, :, :3, 3])
+    _fill(tab, kernel.TAB_SLOTS, "ref_rot_t", np.swapaxes(table.pose[:n, :, :3, :3], -1, -2))
+    _fill(tab, kernel.TAB_SLOTS, "ref_vel", table.velocity[:n])
+    _fill(tab, kernel.TAB_SLOTS, "ref_acc", table.acceleration[:n])
+    _fill(tab, kernel.TAB_SLOTS, "hand_target", h_target[:n])
+    _fill(tab, kernel.TAB_SLOTS, "hand_target_vel", h_target_vel[:n])
+    _fill(tab, kernel.TAB_SLOTS, "share", share_t)
+    _fill(tab, kernel.TAB_SLOTS, "noise", sensor_noise.draws(n))
+    for p, d in enumerate(pushes):
+        tab[:, kernel.T_PUSH + p] = (d.start <= t_step) & (t_step < d.end)
+    par = np.zeros(kernel.PAR_SLOTS["_size"][0] + 6 * len(pushes))
+    for name, value in (
+        ("gravity", pm.gravity.linear),
+        ("q_rest", torque_law.q_rest),
+        ("kn", torque_law.kn),
+        ("dn", torque_law.dn),
+        ("mass", torque_law.mass),
+        ("dv", torque_law.dv),
+        ("tc", torque_law.tc),
+        ("vs", torque_law.vs),
+        ("inv_mass", mpic.per_mass(np.ones(12))),
+        ("ulim", ulim),
+        ("tau_max", tau_max),
+        ("f_nom", f_nom),
+        ("weight", weight),
+        ("hand_k", hands.stiffness),
+        ("hand_d", hands.damping),
+        ("dt", dt),
+        ("dob_gain", dt / cfg.disturbance_observer if dob else 0.0),
+        ("hand_weight", scene._hand_weight),
+        ("ft_a", scene._ft_a),
+        ("ft_b", scene._ft_b),
+        ("bias", sensor_noise.bias),
+    ):
+        _fill(par, kernel.PAR_SLOTS, name, value)
+    for p, d in enumerate(pushes):
+        par[kernel.P_PUSH + 6 * p : kernel.P_PUSH + 6 * p + 6] = d.force
+    ix = np.zeros(kernel.IX_SLOTS["_size"][0] + len(pushes), dtype=np.int64)
+    for name, value in (
+        ("qadr", scene.joints.qpos_adr),
+        ("dadr", scene.joints.dof_adr),
+        ("act", scene.joints.actuator_id),
+        ("ee_site", [int(scene.model.site(f"{side}_ee").id) for side in SIDES]),
+        ("human_site", scene.human_site),
+        ("ft_site", scene._ft_sites),
+        ("ft_adr", scene._ft_adr),
+        ("obj_body", obj_body),
+        ("obj_qadr", oq),
+        ("obj_dadr", scene.object_dof),
+        ("lag", lag),
+        ("lambda_law", lambda_law),
+        ("sensor", sensor_wrench),
+        ("dob", dob),
+        ("law_affine", affine is not None),
+        ("friction", torque_law._friction),
+        ("n_push", len(pushes)),
+    ):
+        _fill(ix, kernel.IX_SLOTS, name, value)
+    for p, d in enumerate(pushes):
+        ix[kernel.I_PUSH + p] = obj_body if d.target == "object" else push_body[d.target]
+    law, gain = affine if affine is not None else (np.zeros((12, 49)), np.zeros((12, 24)))
+    rec = np.zeros((n, kernel.REC_SLOTS["_size"][0]))
+    ws = np.zeros(kernel.WS_SLOTS["_size"][0])
+    x_state = _view(ws, "x", (2, 12))
+    x_flat = x_state.reshape(-1)  # a view
+    wrench, nominal, f_acc = (_view(ws, k, (2, 6)) for k in ("wrench", "nominal", "f_acc"))
+    jac, minv = _view(ws, "jac", (2, 6, 7)), _view(ws, "minv", (2, 7, 7))
+    jdqd, q_meas, v_meas = _view(ws, "jdqd", (2, 6)), _view(ws, "q", (14,)), _view(ws, "v", (14,))
+    nle, delta = _view(ws, "nle", (14,)), _view(ws, "delta", (12,))
+    u_law, wrench_raw = _view(ws, "u_law", (12,)), _view(ws, "wrench_raw", (2, 6))
+    ref_acc = table.acceleration.reshape(-1, 12)
+    mj_arrays = (md.qpos, md.qvel, md.sensordata, md.site_xpos, md.site_xmat, md.xipos, md.xmat)
+    qpos, qvel, sdata, sxpos, sxmat, xipos, xmat = mj_arrays
+    xfrc, ctrl = md.xfrc_applied, md.ctrl
+    pre_args = (qpos, qvel, sdata, sxpos, sxmat, xipos, ix, par, chain, tab, rec, ws)
+    post_args = (qpos, qvel, sxpos, xipos, xmat, xfrc, ctrl, ix, par, law, gain, tab, rec, ws)
+    step_args = (*mj_arrays, xfrc, ctrl, ix, par, chain, law, gain, tab, rec, ws)
+    servo_pre, servo_post, servo_step = kern.servo_pre, kern.servo_post, kern.servo_step
+
     mpc_t: list[float] = []
     mpc_status: list[str] = []
     mpc_solve: list[float] = []
     mpc_wall: list[float] = []
     mpc_u: list[np.ndarray] = []
     injected = 0
-    clipped_steps = 0
-    clipped_samples = 0
     failure = ""
 
     # Initial wrench: gravity compensation only, then forward for consistent sensors.
     scene.joints.set_ctrl(md, robot.gravity(q0))
     mujoco.mj_forward(mm, md)
 
-    delta = np.zeros(12)
-    in_fallback = False
-    x_state = np.empty((2, 12))
-    jb = np.empty((2, 6, 7))
-    mb = np.empty((2, 7, 7))
-    x_flat = x_state.reshape(-1)  # a view
-    jdqd = np.empty((2, 6))
-    nominal = np.empty((2, 6))
-    nominal[:, :3] = f_nom
-    nominal[:, 5] = 0.0
-    mom0, mom1 = np.empty(3), np.empty(3)
-    vel = np.empty((2, 3))
-    human_sites = np.array(scene.human_site, dtype=int)
-    od = scene.object_dof
-    xfrc = md.xfrc_applied
     steps_done = 0
     loop0, cpu0 = time.perf_counter(), time.process_time()
     for i in range(n):
         t = i * dt
-        # the true ee poses (records), then the measurements the controller gets (delayed)
-        rec_pos[i] = md.site_xpos[ee_sites]
-        rec_rot[i] = md.site_xmat[ee_sites].reshape(2, 3, 3)
-        q_true = np.array(md.qpos[qadr])
-        v_true = np.array(md.qvel[dadr])
-        raw = scene.wrist_wrenches() if sensor_wrench else scene.constraint_wrenches()
-        q, v, wrench = measure((q_true, v_true, sensor_noise(raw)))
-        pin.computeJointJacobians(pm, pdata, q)
-        pin.forwardKinematics(pm, pdata, q, v, zero_v)
-        pin.updateFramePlacements(pm, pdata)
-        minv = pin.computeMinverse(pm, pdata, q)  # full symmetric M^-1 (block diagonal)
-        nle = pin.nonLinearEffects(pm, pdata, q, v)
-        for a in range(2):
-            fid = fids[a]
-            jb[a] = pin.getFrameJacobian(pm, pdata, fid, lwa)[:, 7 * a : 7 * a + 7]
-            acc = pin.getFrameClassicalAcceleration(pm, pdata, fid, lwa)
-            jdqd[a, :3] = acc.linear
-            jdqd[a, 3:] = acc.angular
-            om = pdata.oMf[fid]
-            x_state[a, :3] = om.translation - ref_pos[i, a]
-            x_state[a, 3:6] = pin.log3(om.rotation @ ref_rot_t[i, a])
-        mb[0] = minv[:7, :7]
-        mb[1] = minv[7:, 7:]
-        va = v.reshape(2, 7, 1)
-        x_state[:, 6:] = (jb @ va)[..., 0] - table.velocity[i]
-        torque_law.update(jb, mb)
-        rec_w[i] = wrench
-        share = share_nominal
-        for d in shares:
-            if d.active(t):
-                share = d.share
-        c_obj = md.xipos[obj_body]
-        # nominal robot share of the weight at the box centre, per hand (desired wrench)
-        lever = c_obj - rec_pos[i]  # (c - p_ee) x (0, 0, f_z) = f_z (l_y, -l_x, 0)
-        nominal[:, 3] = f_nom[2] * lever[:, 1]
-        nominal[:, 4] = -f_nom[2] * lever[:, 0]
-        # f_e: the acceleration the wrench causes (Lambda^-1 F under the lambda law; the
-        # paper's law has no such model, f_e = F / mass there)
-        f_acc = torque_law.wrench_acceleration(wrench) if lambda_law else None
-        if dob:
-            # a_meas - u - Lambda^-1 F: what the model does not explain (friction, armature,
-            # pushes on the arm that the wrist sensor does not see), low-pass filtered
-            v_ee = x_state[:, 6:] + table.velocity[i]
-            u_then = u_sent(u_last)
-            if prev_v_ee is not None:
-                d_raw = (v_ee - prev_v_ee) / dt - u_then - prev_f_meas
-                d_hat += dob_gain * (d_raw - d_hat)
-            prev_v_ee, prev_f_meas = v_ee, f_acc
-            f_acc = f_acc + d_hat
-
-        # ---- MPIC tick
-        if i % every == 0:
-            if not (np.all(np.isfinite(x_state)) and np.all(np.isfinite(wrench))):
-                failure = f"non-finite state at t={t:.3f} s"
-                break
-            if on_grid:
-                rows = slice(i, i + stride * mpic.horizon + 1, stride)
-                window = ReferenceWindow(table.velocity[rows], table.acceleration[rows][:-1])
-            else:
-                win = ref.sample(t + k_idx)
-                window = ReferenceWindow(win.velocity, win.acceleration[:-1])
-            w0 = time.perf_counter()
-            fail = SolveStatus.INJECTED_TIMEOUT if any(d.active(t) for d in timeouts) else None
-            joints = None
-            if needs_joints:
-                t_map, t_0 = torque_law.affine(jdqd, q, v, nle)
-                joints = JointTerms(q, v, minv, nle, t_map, t_0)
-            res = mpic.step(
-                t,
-                x_state,
-                force=wrench,
-                reference=window,
-                desired_force=nominal,
-                force_acceleration=f_acc,
-                fail=fail,
-                joints=joints,
-            )
-            mpc_wall.append(getattr(res, "step_time_s", 0.0) or (time.perf_counter() - w0))
-            mpc_t.append(t)
-            mpc_solve.append(res.solve_time_s)
-            mpc_u.append(res.u)
-            mpc_status.append(res.status.value)
-            injected += int(fail is not None)
-            in_fallback = bool(res.fallback)
-            # the part of the MPC's correction (or of its fallback command) beyond the box
-            # clip of the law, which the servo re-applies at 1 kHz (with only the box binding
-            # the QP's optimum *is* the clipped law, so delta is then 0)
-            delta = (res.u - np.clip(res.u_impedance, -ulim2, ulim2)).reshape(-1)
-
-        # ---- command: the MPIC's impedance law at 1 kHz plus the tick's correction
-        wr = mpic.per_mass(wrench.reshape(-1))
-        u = mpic.servo_law(
-            x_flat,
-            ref_acc[i],
-            wr if f_acc is None else f_acc.reshape(-1),
-            wr,
-            mpic.per_mass(nominal.reshape(-1)),
-        )
-        np.maximum(u, neg_ulim, out=u)  # = np.clip(u, -ulim, ulim), without its overhead
-        np.minimum(u, ulim, out=u)
-        u += delta
-        np.maximum(u, neg_ulim, out=u)
-        np.minimum(u, ulim, out=u)
-        u = u.reshape(2, 6)
-        rec_u[i] = u
-        u_last = u
-        rec_fb[i] = in_fallback
-        tau = torque_law.torque(u, jdqd, q, v, nle)
-        rec_cmd[i] = tau
-        over = np.abs(tau) > tau_max
-        if over.any():
-            clipped_steps += 1
-            clipped_samples += int(over.sum())
-            tau = np.clip(tau, -tau_max, tau_max)
-        rec_tau[i] = tau
-        rec_q[i] = q_true
-        md.ctrl[act] = tau
-
-        # ---- human hands and pushes
-        pos = md.site_xpos[human_sites]
-        qv = md.qvel[od : od + 6]
-        omega = md.xmat[obj_body].reshape(3, 3) @ qv[3:6]
-        arm0, arm1 = pos[0] - c_obj, pos[1] - c_obj
-        mujoco.mju_cross(mom0, omega, arm0)
-        mujoco.mju_cross(mom1, omega, arm1)
-        vel[0] = mom0
-        vel[1] = mom1
-        vel += qv[:3]
-        hf = hands.forces(pos, vel, h_target[i], h_target_vel[i], share, weight)
-        rec_hf[i] = hf
-        rec_share[i] = share
-        if pushes:
-            xfrc[:] = 0.0
-        xfrc[obj_body, :3] = hf[0] + hf[1]
-        mujoco.mju_cross(mom0, arm0, hf[0])
-        mujoco.mju_cross(mom1, arm1, hf[1])
-        xfrc[obj_body, 3:] = mom0 + mom1
-        for d in pushes:
-            if d.active(t):
-                body = obj_body if d.target == "object" else push_body[d.target]
-                xfrc[body] += d.force
-        rec_objq[i] = md.qpos[oq : oq + 7]
+        if not sensor_wrench:
+            wrench_raw[:] = scene.constraint_wrenches()
+        tick = i % every == 0
+        if not (tick or affine is None):
+            err = servo_step(i, *step_args)
+        else:
+            err = servo_pre(i, *pre_args)
+            if tick:  # ---- MPIC tick
+                if not (np.all(np.isfinite(x_state)) and np.all(np.isfinite(wrench))):
+                    failure = f"non-finite state at t={t:.3f} s"
+                    break
+                if on_grid:
+                    rows = slice(i, i + stride * mpic.horizon + 1, stride)
+                    window = ReferenceWindow(table.velocity[rows], table.acceleration[rows][:-1])
+                else:
+                    win = ref.sample(t + k_idx)
+                    window = ReferenceWindow(win.velocity, win.acceleration[:-1])
+                w0 = time.perf_counter()
+                fail = SolveStatus.INJECTED_TIMEOUT if any(d.active(t) for d in timeouts) else None
+                joints = None
+                if needs_joints:
+                    torque_law.update(jac, minv)
+                    t_map, t_0 = torque_law.affine(jdqd, q_meas, v_meas, nle)
+                    minv_full = np.zeros((14, 14))
+                    minv_full[:7, :7], minv_full[7:, 7:] = minv
+                    joints = JointTerms(
+                        q_meas.copy(), v_meas.copy(), minv_full, nle.copy(), t_map, t_0
+                    )
+                res = mpic.step(
+                    t,
+                    x_state.copy(),
+                    force=wrench.copy(),
+                    reference=window,
+                    desired_force=nominal.copy(),
+                    force_acceleration=f_acc.copy() if lambda_law else None,
+                    fail=fail,
+                    joints=joints,
+                )
+                mpc_wall.append(getattr(res, "step_time_s", 0.0) or (time.perf_counter() - w0))
+                mpc_t.append(t)
+                mpc_solve.append(res.solve_time_s)
+                mpc_u.append(res.u)
+                mpc_status.append(res.status.value)
+                injected += int(fail is not None)
+                ix[kernel.I_FB] = bool(res.fallback)
+                # the part of the MPC's correction (or of its fallback command) beyond the box
+                # clip of the law, which the servo re-applies at 1 kHz (with only the box
+                # binding the QP's optimum *is* the clipped law, so delta is then 0)
+                delta[:] = (res.u - np.clip(res.u_impedance, -ulim2, ulim2)).reshape(-1)
+            if affine is None:  # a task the kernel cannot evaluate: the MPIC's own law
+                wr = mpic.per_mass(wrench.reshape(-1))
+                u_law[:] = mpic.servo_law(
+                    x_flat,
+                    ref_acc[i],
+                    f_acc.reshape(-1) if lambda_law else wr,
+                    wr,
+                    mpic.per_mass(nominal.reshape(-1)),
+                )
+            servo_post(i, *post_args)
 
         mujoco.mj_step(mm, md)
         steps_done = i + 1
-        err = np.abs(x_state[:, :3]).max()
         if not err <= cfg.divergence_limit:
             failure = (
                 f"tracking error {err:.3f} m > divergence_limit "
@@ -1153,6 +1114,13 @@ def run_cocarry(
 
     k = steps_done
     t_rec = times[:k]
+    rec_pos, rec_rot = _record(rec, "pos", (2, 3)), _record(rec, "rot", (2, 3, 3))
+    rec_tau, rec_q, rec_cmd = (_record(rec, name, (14,)) for name in ("tau", "q", "cmd"))
+    rec_w, rec_hf = _record(rec, "wrench", (2, 6)), _record(rec, "hand_force", (2, 3))
+    rec_share, rec_objq = _record(rec, "share", ()), _record(rec, "object_q", (7,))
+    rec_fb, rec_u = _record(rec, "fallback", ()) != 0.0, _record(rec, "u", (2, 6))
+    clipped_steps = int(ix[kernel.I_CLIPS])
+    clipped_samples = int(ix[kernel.I_CLIPN])
     pose = np.zeros((k, 2, 4, 4))
     pose[:, :, :3, :3] = rec_rot[:k]
     pose[:, :, :3, 3] = rec_pos[:k]
@@ -1258,6 +1226,57 @@ def run_cocarry(
         ee_target=ee_target,
         config=cfg,
     )
+
+
+def _servo_kernel(name: str | None):
+    if name is None:
+        return kernel.active()
+    if name == "python":
+        return kernel.PLAIN
+    if name == "numba":
+        if not kernel.numba_available():
+            raise InputError("servo_kernel='numba': numba is not available (or ERGOTASKS_NO_NUMBA)")
+        return kernel.compiled()
+    raise InputError(f"servo_kernel={name!r}; valid: None, 'numba', 'python'")
+
+
+def _affine_servo_law(mpic: MPIC) -> tuple[np.ndarray, np.ndarray] | None:
+    """The MPIC's 1 kHz law u*(X) = servo_law(x, a_ref, f, w, fd) as the affine map the kernel
+    evaluates, ``u* = H [1, a_ref, f, w, fd] - G x``: (H (12, 49), G (12, 24)), read off
+    ``servo_law`` itself at the zero input and the unit vectors (exact: the paper's tasks are
+    linear in these, with constant gains). None if a task is not one of the paper's (its
+    offset may be anything): the loop then calls ``servo_law`` every step."""
+    if not all(type(t) in (ImpedanceTask, CouplingTask, ForceTask) for t in mpic.tasks):
+        return None
+    nx, nu = 24, 12
+    zero_x, zero_u = np.zeros(nx), np.zeros(nu)
+
+    def law(x=zero_x, a=zero_u, f=zero_u, w=zero_u, fd=zero_u):
+        return mpic.servo_law(x, a, f, w, fd)
+
+    c0 = law()
+    eye_x, eye_u = np.eye(nx), np.eye(nu)
+    gain = -np.column_stack([law(x=e) - c0 for e in eye_x])
+    cols = [c0]
+    for key in ("a", "f", "w", "fd"):
+        cols += [law(**{key: e}) - c0 for e in eye_u]
+    return np.ascontiguousarray(np.column_stack(cols)), np.ascontiguousarray(gain)
+
+
+def _fill(arr: np.ndarray, slots: dict, name: str, value: Any) -> None:
+    """Write ``value`` into the slot ``name`` of a packed kernel argument (last axis)."""
+    a, b = slots[name]
+    arr[..., a:b] = np.asarray(value, dtype=arr.dtype).reshape(*arr.shape[:-1], b - a)
+
+
+def _view(ws: np.ndarray, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    a, b = kernel.WS_SLOTS[name]
+    return ws[a:b].reshape(shape)
+
+
+def _record(rec: np.ndarray, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    a, b = kernel.REC_SLOTS[name]
+    return np.ascontiguousarray(rec[:, a:b]).reshape(len(rec), *shape)
 
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:

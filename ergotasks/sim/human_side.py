@@ -44,6 +44,7 @@ import numpy as np
 from ergotasks.exceptions import InputError
 from ergotasks.human import JOINT_LIMITS, HumanModel, TorsoFrame
 from ergotasks.metrics import VARIANTS, arm_score
+from ergotasks.sim.kernel import hand_forces
 
 __all__ = [
     "HumanHands",
@@ -94,8 +95,12 @@ class HumanHands:
             share: Human load share s in [0, 1].
             weight: Object weight W [N].
         """
-        f = self.stiffness * (targets - positions) + self.damping * (target_velocities - velocities)
-        f[:, 2] += 0.5 * share * weight
+        f = np.empty((2, 3))
+        hand_forces(
+            np.asarray(positions, float), np.asarray(velocities, float), np.asarray(targets, float),
+            np.asarray(target_velocities, float), float(share), float(weight), self.stiffness,
+            self.damping, f,
+        )  # fmt: skip
         return f
 
 

@@ -178,8 +178,18 @@ class WristSensorNoise:
     def __call__(self, wrench: np.ndarray) -> np.ndarray:
         if not self._on:
             return wrench
-        if self._next == len(self._noise):
-            self._noise = self._rng.standard_normal((self.BLOCK, 2, 6)) * self._sd
-            self._next = 0
-        self._next += 1
-        return wrench + self.bias + self._noise[self._next - 1]
+        return wrench + self.bias + self.draws(1)[0]
+
+    def draws(self, n: int) -> np.ndarray:
+        """The noise of the next ``n`` calls, ``(n, 2, 6)`` (zeros for a noiseless sensor):
+        what ``n`` calls add after the bias, in the same sequence."""
+        out = np.zeros((n, 2, 6))
+        if not self._on:
+            return out
+        for k in range(n):
+            if self._next == len(self._noise):
+                self._noise = self._rng.standard_normal((self.BLOCK, 2, 6)) * self._sd
+                self._next = 0
+            out[k] = self._noise[self._next]
+            self._next += 1
+        return out

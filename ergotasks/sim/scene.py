@@ -233,7 +233,6 @@ class CoCarryScene:
         cache["_cfrc_root"] = roots.pop()
         cache["_ft_a"] = np.array(a_mats)
         cache["_ft_b"] = np.array(b_mats)
-        cache["_hand_weight_col"] = cache["_hand_weight"][..., None]
         for k, val in cache.items():
             object.__setattr__(self, k, val)
 
@@ -287,12 +286,15 @@ class CoCarryScene:
         world axes. Values are those of the last ``mj_step``/``mj_forward`` (one time step
         old when read after a step).
         """
+        from ergotasks.sim.kernel import wrist_wrench
+
+        out = np.empty((2, 6))
         d = self.data
-        rot = d.site_xmat[self._ft_sites].reshape(2, 3, 3)
-        raw = d.sensordata[self._ft_adr].reshape(2, 6, 1)
-        w_loc = np.swapaxes(rot, 1, 2) @ self._hand_weight_col  # (2, 3, 1)
-        ext = (self._ft_a @ raw + self._ft_b @ w_loc).reshape(2, 2, 3, 1)
-        return (rot[:, None] @ ext).reshape(2, 6)
+        wrist_wrench(
+            d.site_xmat, d.sensordata, self._ft_sites, self._ft_adr, self._hand_weight,
+            self._ft_a, self._ft_b, out,
+        )  # fmt: skip
+        return out
 
     def constraint_wrenches(self) -> np.ndarray:
         """External wrench on each hand at its TCP, world axes, (2, 6) ``[F; M]`` [N, N m],
