@@ -12,6 +12,13 @@ The ratios to ``mj_step`` are given in wall time (``sim_loop_vs_mj_step``,
 wall time also counts the time the process waited for a core, which varies between the
 baseline and the loop; the CPU-time ratio does not.
 
+The servo step runs in the compiled kernel (``ergotasks.sim.kernel``, numba) unless numba is
+missing or ``ERGOTASKS_NO_NUMBA=1``; one run of the same task with the kernel's plain-Python
+fallback (``servo_kernel="python"``, the same functions uncompiled) gives
+``sim_loop_vs_mj_step_python`` and ``sim_kernel_speedup_cpu`` (fallback / kernel CPU time per
+step) in the same process. ``sim_kernel_first_call`` is the first call's wall time (the compile,
+or loading numba's cache, plus a 20 ms run).
+
 Everything runs on the realistic plant (``ergotasks.sim.plant``: friction, armature, sensor
 noise, bias and delay), as the scenarios do.
 
@@ -35,6 +42,7 @@ from ergotasks.sim import (
     default_human_points,
     default_mpic_params,
     default_task,
+    kernel,
     run_cocarry,
 )
 from ergotasks.sim.plant import PlantModel
@@ -58,6 +66,11 @@ def main() -> None:
     robot = CuriModel()
     task = default_task(robot)
     human = {"human": task.human, "human_frame": task.human_frame}
+    kern = kernel.active().name
+    t0 = time.perf_counter()
+    run_cocarry(robot, task.object_init, task.object_target, CoCarryConfig(duration=0.02))
+    print(f"# servo kernel: {kern}")
+    print(f"RESULT sim_kernel_first_call {time.perf_counter() - t0:.2f} s")
     run_cocarry(robot, task.object_init, task.object_target, CoCarryConfig(duration=0.2))
 
     # MuJoCo alone on the same scene (passive, same plant), the baseline of the ratios.
@@ -101,6 +114,21 @@ def main() -> None:
     print(f"RESULT sim_loop_cpu_per_step {per_step_cpu:.1f} us")
     print(f"RESULT sim_mj_step_cpu {mj_step_cpu_us:.1f} us")
     print(f"RESULT sim_loop_vs_mj_step_cpu {per_step_cpu / mj_step_cpu_us:.1f} x")
+    if kern != "python":
+        r = run_cocarry(
+            robot,
+            task.object_init,
+            task.object_target,
+            CoCarryConfig(plant=REAL),
+            servo_kernel="python",
+            **human,
+        )
+        py_step = 1e6 * r.summary["loop_wall_time_s"] / 3500
+        py_cpu = 1e6 * r.summary["loop_cpu_time_s"] / 3500
+        print(f"RESULT sim_loop_per_step_python {py_step:.1f} us")
+        print(f"RESULT sim_loop_vs_mj_step_python {py_step / mj_step_us:.1f} x")
+        print(f"RESULT sim_loop_vs_mj_step_python_cpu {py_cpu / mj_step_cpu_us:.1f} x")
+        print(f"RESULT sim_kernel_speedup_cpu {py_cpu / per_step_cpu:.1f} x")
     mpc_share = float(np.sum(res.mpc_step_time_s)) / s["loop_wall_time_s"]
     print(f"RESULT sim_loop_share_mpic {100 * mpc_share:.1f} %")
     _stats("mpic_step_time_default", s["mpc_step_time_us"])

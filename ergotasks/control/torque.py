@@ -49,6 +49,11 @@ def matmul(a, b):
     return a @ b
 
 
+def solve(a, b):
+    """``np.linalg.solve(a, b)`` for a vector b (see :func:`matvec`)."""
+    return np.linalg.solve(a, b)
+
+
 def arm_torque(
     lambda_law, jac, jm, lam_inv, u, jdqd, q, v, bias, q_rest, kn, dn, mass, dv, tc, vs, friction,
     out,
@@ -66,9 +71,9 @@ def arm_torque(
     tau0 = kn * (q_rest - q) - dn * v
     jm_tau0 = matvec(jm, tau0)
     if lambda_law:
-        force = np.linalg.solve(lam_inv, (u - jdqd) - jm_tau0)
+        force = solve(lam_inv, (u - jdqd) - jm_tau0)
     else:
-        force = mass * u - np.linalg.solve(lam_inv, jm_tau0)
+        force = mass * u - solve(lam_inv, jm_tau0)
     out[:] = matvec(jac.T, force) + tau0 + bias
     if friction:
         out += dv * v + tc * np.tanh(v / vs)

@@ -1002,7 +1002,8 @@ def run_cocarry(
     wrench, nominal, f_acc = (_view(ws, k, (2, 6)) for k in ("wrench", "nominal", "f_acc"))
     jac, minv = _view(ws, "jac", (2, 6, 7)), _view(ws, "minv", (2, 7, 7))
     jdqd, q_meas, v_meas = _view(ws, "jdqd", (2, 6)), _view(ws, "q", (14,)), _view(ws, "v", (14,))
-    nle, delta = _view(ws, "nle", (14,)), _view(ws, "delta", (12,))
+    nle, delta2 = _view(ws, "nle", (14,)), _view(ws, "delta", (2, 6))
+    i_finite = kernel.WS_SLOTS["finite"][0]
     u_law, wrench_raw = _view(ws, "u_law", (12,)), _view(ws, "wrench_raw", (2, 6))
     ref_acc = table.acceleration.reshape(-1, 12)
     mj_arrays = (md.qpos, md.qvel, md.sensordata, md.site_xpos, md.site_xmat, md.xipos, md.xmat)
@@ -1037,7 +1038,7 @@ def run_cocarry(
         else:
             err = servo_pre(i, *pre_args)
             if tick:  # ---- MPIC tick
-                if not (np.all(np.isfinite(x_state)) and np.all(np.isfinite(wrench))):
+                if ws[i_finite] != 1.0:  # X and the wrench all finite
                     failure = f"non-finite state at t={t:.3f} s"
                     break
                 if on_grid:
@@ -1077,7 +1078,9 @@ def run_cocarry(
                 # the part of the MPC's correction (or of its fallback command) beyond the box
                 # clip of the law, which the servo re-applies at 1 kHz (with only the box
                 # binding the QP's optimum *is* the clipped law, so delta is then 0)
-                delta[:] = (res.u - np.clip(res.u_impedance, -ulim2, ulim2)).reshape(-1)
+                np.subtract(
+                    res.u, np.minimum(np.maximum(res.u_impedance, -ulim2), ulim2), out=delta2
+                )
             if affine is None:  # a task the kernel cannot evaluate: the MPIC's own law
                 wr = mpic.per_mass(wrench.reshape(-1))
                 u_law[:] = mpic.servo_law(

@@ -86,6 +86,7 @@ WS_SLOTS = _slots(
         ("jdqd", 12), ("nle", 14), ("q", 14), ("v", 14), ("wrench_raw", 12), ("wrench", 12),
         ("nominal", 12), ("f_acc", 12), ("d_hat", 12), ("prev_v", 12), ("prev_f", 12),
         ("delta", 12), ("u_law", 12), ("ctx", 49), ("ee_pos", 6), ("ee_rot", 18), ("err", 1),
+        ("finite", 1),
     ]
 )  # fmt: skip
 #: Entries of the constant float vector ``par`` (push wrenches, 6 each, at the end).
@@ -129,8 +130,8 @@ W_JDQD, W_NLE, W_Q, W_V, W_WRAW, W_WR = (
 W_NOM, W_FACC, W_DHAT, W_PV, W_PF, W_DELTA = (
     WS_SLOTS[k][0] for k in ("nominal", "f_acc", "d_hat", "prev_v", "prev_f", "delta")
 )
-W_ULAW, W_CTX, W_EEP, W_EER, W_ERR = (
-    WS_SLOTS[k][0] for k in ("u_law", "ctx", "ee_pos", "ee_rot", "err")
+W_ULAW, W_CTX, W_EEP, W_EER, W_ERR, W_FIN = (
+    WS_SLOTS[k][0] for k in ("u_law", "ctx", "ee_pos", "ee_rot", "err", "finite")
 )
 P_G, P_QREST, P_KN, P_DN, P_MASS, P_DV, P_TC, P_VS = (
     PAR_SLOTS[k][0] for k in ("gravity", "q_rest", "kn", "dn", "mass", "dv", "tc", "vs")
@@ -422,7 +423,8 @@ def servo_pre(i, qpos, qvel, sensordata, site_xpos, site_xmat, xipos, ix, par, c
     """First half of servo step ``i``: records of the true state, the measurement (noise,
     delay), the arms' model at it, the state X = [e, e_dot], Lambda^-1, the nominal wrench,
     f_e and the disturbance observer (:mod:`ergotasks.sim.cocarry`). Returns the largest
-    position error component [m]."""
+    position error component [m] (NaN if one is); ``ws`` ``finite`` is 1.0 if X and the
+    measured wrench are finite, else 0.0."""
     for a in range(2):
         s = ix[I_EE + a]
         for k in range(3):
@@ -474,7 +476,7 @@ def servo_pre(i, qpos, qvel, sensordata, site_xpos, site_xmat, xipos, ix, par, c
         va = v[7 * a : 7 * a + 7]
         arm_dynamics(chain[a], qa, va, grav, jac[a], jdqd[a], eep[a], eer[a], mm[a],
                      nle[7 * a : 7 * a + 7])  # fmt: skip
-        minv[a] = np.linalg.inv(mm[a])
+        minv[a] = inv(mm[a])
         jm[a] = matmul(jac[a], minv[a])
         lam_inv[a] = matmul(jm[a], jac[a].T)
         for k in range(3):
@@ -522,6 +524,14 @@ def servo_pre(i, qpos, qvel, sensordata, site_xpos, site_xmat, xipos, ix, par, c
             if e > err or e != e:  # NaN stays
                 err = e
     ws[W_ERR] = err
+    finite = 1.0
+    for k in range(24):
+        if not math.isfinite(ws[W_X + k]):
+            finite = 0.0
+    for k in range(12):
+        if not math.isfinite(ws[W_WR + k]):
+            finite = 0.0
+    ws[W_FIN] = finite
     return err
 
 
@@ -666,6 +676,66 @@ def _matmul_loop(a, b):
     return out
 
 
+def _solve_loop(a, b):
+    """``np.linalg.solve(a, b)`` by Gaussian elimination with partial pivoting, as loops."""
+    n = a.shape[0]
+    m = a.copy()
+    x = b.copy()
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(m[i, k]) > abs(m[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                m[k, j], m[p, j] = m[p, j], m[k, j]
+            x[k], x[p] = x[p], x[k]
+        for i in range(k + 1, n):
+            f = m[i, k] / m[k, k]
+            for j in range(k + 1, n):
+                m[i, j] -= f * m[k, j]
+            x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        acc = x[k]
+        for j in range(k + 1, n):
+            acc -= m[k, j] * x[j]
+        x[k] = acc / m[k, k]
+    return x
+
+
+def _inv_loop(a):
+    """``np.linalg.inv(a)`` by Gauss-Jordan elimination with partial pivoting, as loops."""
+    n = a.shape[0]
+    m = a.copy()
+    out = np.eye(n)
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(m[i, k]) > abs(m[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                m[k, j], m[p, j] = m[p, j], m[k, j]
+                out[k, j], out[p, j] = out[p, j], out[k, j]
+        d = 1.0 / m[k, k]
+        for j in range(n):
+            m[k, j] *= d
+            out[k, j] *= d
+        for i in range(n):
+            if i != k:
+                f = m[i, k]
+                if f != 0.0:
+                    for j in range(n):
+                        m[i, j] -= f * m[k, j]
+                        out[i, j] -= f * out[k, j]
+    return out
+
+
+def inv(a):
+    """``np.linalg.inv(a)`` (the compiled set runs :func:`_inv_loop`)."""
+    return np.linalg.inv(a)
+
+
 def numba_available() -> bool:
     """True if numba imports and ``ERGOTASKS_NO_NUMBA`` is not set (to anything but 0)."""
     if os.environ.get("ERGOTASKS_NO_NUMBA", "0") not in ("", "0"):
@@ -688,6 +758,8 @@ def compiled() -> types.SimpleNamespace:
         funcs = {
             "matvec": numba.njit(cache=True)(_matvec_loop),
             "matmul": numba.njit(cache=True)(_matmul_loop),
+            "solve": numba.njit(cache=True, error_model="numpy")(_solve_loop),
+            "inv": numba.njit(cache=True, error_model="numpy")(_inv_loop),
         }
         for name in _NAMES:
             f = globals()[name]
