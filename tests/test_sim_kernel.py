@@ -11,7 +11,6 @@ from scipy.spatial.transform import Rotation
 
 from ergotasks.control import MPIC, TorqueLaw
 from ergotasks.control.tasks import paper_tasks
-from ergotasks.control.torque import arm_torque
 from ergotasks.exceptions import InputError, ModelError
 from ergotasks.robot import CuriModel
 from ergotasks.sim import (
@@ -23,6 +22,7 @@ from ergotasks.sim import (
     run_cocarry,
 )
 from ergotasks.sim.cocarry import _affine_servo_law
+from ergotasks.sim.kernel import arm_torque
 from ergotasks.sim.plant import PlantModel
 
 N_RANDOM = 20

@@ -22,9 +22,9 @@ the dynamically consistent null space (``N^T tau_0``, N^T = I - J^T Lambda J M^-
 not move the hands: that is the ``- J M^-1 tau_0`` inside the brackets. The paper's law
 (README, NOTES.md restores the qd) omits Lambda: its model error varies with the posture.
 Written for the two 7-DoF arms of CURI (left first); the caller supplies the dynamics terms
-(from pinocchio or MuJoCo) so the law has no model of its own. :func:`arm_torque` is the law of
-one arm in the numba-compatible form the simulation's compiled servo kernel
-(:mod:`ergotasks.sim.kernel`) also runs; :class:`TorqueLaw` calls it per arm.
+(from pinocchio or MuJoCo) so the law has no model of its own. The law of one arm is written
+once, as :func:`ergotasks.sim.kernel.arm_torque` (the simulation's compiled servo kernel runs
+it); :class:`TorqueLaw` calls it per arm.
 """
 
 from __future__ import annotations
@@ -33,50 +33,9 @@ import numpy as np
 
 from ergotasks.exceptions import InputError
 
-__all__ = ["TORQUE_LAWS", "TorqueLaw", "arm_torque"]
+__all__ = ["TORQUE_LAWS", "TorqueLaw"]
 
 TORQUE_LAWS = ("lambda", "paper")
-
-
-def matvec(a, v):
-    """``a @ v``. The compiled kernel (:mod:`ergotasks.sim.kernel`) runs an explicit loop in its
-    place: numba's BLAS call costs about 1 us on these small matrices."""
-    return a @ v
-
-
-def matmul(a, b):
-    """``a @ b`` (see :func:`matvec`)."""
-    return a @ b
-
-
-def solve(a, b):
-    """``np.linalg.solve(a, b)`` for a vector b (see :func:`matvec`)."""
-    return np.linalg.solve(a, b)
-
-
-def arm_torque(
-    lambda_law, jac, jm, lam_inv, u, jdqd, q, v, bias, q_rest, kn, dn, mass, dv, tc, vs, friction,
-    out,
-):  # fmt: skip
-    """The torque law of one arm (module docstring), written into ``out`` (n,) [N m].
-
-    Args:
-        lambda_law: True for ``"lambda"``, False for ``"paper"``.
-        jac: J (6, n). jm: J M^-1 (6, n). lam_inv: Lambda^-1 = J M^-1 J^T (6, 6).
-        u, jdqd: Command and J_dot qd (6,) [m/s^2, rad/s^2].
-        q, v, bias: (n,) [rad, rad/s, N m] (bias = C(q, qd) qd + g).
-        q_rest (n,), kn, dn: Null-space posture task. mass (6,): the paper law's m.
-        dv, tc (n,), vs: Friction compensation (used if ``friction``).
-    """
-    tau0 = kn * (q_rest - q) - dn * v
-    jm_tau0 = matvec(jm, tau0)
-    if lambda_law:
-        force = solve(lam_inv, (u - jdqd) - jm_tau0)
-    else:
-        force = mass * u - solve(lam_inv, jm_tau0)
-    out[:] = matvec(jac.T, force) + tau0 + bias
-    if friction:
-        out += dv * v + tc * np.tanh(v / vs)
 
 
 class TorqueLaw:
@@ -169,6 +128,8 @@ class TorqueLaw:
             q, v: Joint positions [rad] and velocities [rad/s], ``(2 n,)``.
             bias: C(q, qd) qd + g(q), ``(2 n,)`` [N m].
         """
+        from ergotasks.sim.kernel import arm_torque  # not at import: ergotasks.sim needs us
+
         n = self.n
         u = np.ascontiguousarray(u, dtype=float).reshape(2, 6)
         jdot_qd = np.ascontiguousarray(jdot_qd, dtype=float).reshape(2, 6)

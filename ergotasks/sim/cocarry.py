@@ -8,7 +8,8 @@ its target pose (paper section "Controller").
 
 Control law, per arm, every 1 ms: :class:`ergotasks.control.TorqueLaw` (``torque_law``:
 ``"lambda"`` by default, ``tau = J^T Lambda (u - J_dot qd) + N^T tau_0 + C qd + g``, or the
-paper's ``"paper"``), fed with the pinocchio dynamics of the same model as MuJoCo; the
+paper's ``"paper"``), fed with the dynamics of the pinocchio model (the same as MuJoCo's,
+computed by the servo kernel :mod:`ergotasks.sim.kernel` from its chain); the
 null-space posture task pulls towards q_init (K_n = 5 N m/rad, D_n = 2 N m s/rad). u, the
 Cartesian acceleration command, is the MPIC's (see Rates).
 

@@ -12,7 +12,9 @@ records (:func:`servo_post`). The equations are those documented in :mod:`ergota
 
 Two executions of the same source. :data:`PLAIN` holds the functions as written (plain
 Python and numpy: the fallback); :func:`compiled` returns them compiled by ``numba.njit``
-(``cache=True``: the compile, a few seconds, is paid once per machine and source version).
+(``cache=True``: the compile, 1-3 min on a loaded 2-core machine, is paid once per machine
+and version of this file; later processes load it in about a second). numba's cache notices
+changes to this file only, so every function the kernel runs is defined here.
 :func:`active` is the compiled set unless numba does not import or the environment sets
 ``ERGOTASKS_NO_NUMBA=1``. The functions take few, packed arguments (one float work vector,
 one int vector, per-step tables and records as 2-D arrays with named column ranges, the
@@ -35,7 +37,6 @@ import types
 
 import numpy as np
 
-from ergotasks.control.torque import arm_torque, matmul, matvec
 from ergotasks.exceptions import ModelError
 
 __all__ = [
@@ -47,6 +48,7 @@ __all__ = [
     "WS_SLOTS",
     "active",
     "arm_chain",
+    "arm_torque",
     "compiled",
     "numba_available",
 ]
@@ -392,6 +394,47 @@ def log3(r, out):
 
 
 # ---------------------------------------------------------------------------- control laws
+
+
+def matvec(a, v):
+    """``a @ v``. The compiled set runs :func:`_matvec_loop` in its place: numba's BLAS call
+    costs about 1 us on these small matrices."""
+    return a @ v
+
+
+def matmul(a, b):
+    """``a @ b`` (see :func:`matvec`)."""
+    return a @ b
+
+
+def solve(a, b):
+    """``np.linalg.solve(a, b)`` for a vector b (see :func:`matvec`)."""
+    return np.linalg.solve(a, b)
+
+
+def arm_torque(
+    lambda_law, jac, jm, lam_inv, u, jdqd, q, v, bias, q_rest, kn, dn, mass, dv, tc, vs, friction,
+    out,
+):  # fmt: skip
+    """The torque law of one arm (:mod:`ergotasks.control.torque`), into ``out`` (n,) [N m].
+
+    Args:
+        lambda_law: True for ``"lambda"``, False for ``"paper"``.
+        jac: J (6, n). jm: J M^-1 (6, n). lam_inv: Lambda^-1 = J M^-1 J^T (6, 6).
+        u, jdqd: Command and J_dot qd (6,) [m/s^2, rad/s^2].
+        q, v, bias: (n,) [rad, rad/s, N m] (bias = C(q, qd) qd + g).
+        q_rest (n,), kn, dn: Null-space posture task. mass (6,): the paper law's m.
+        dv, tc (n,), vs: Friction compensation (used if ``friction``).
+    """
+    tau0 = kn * (q_rest - q) - dn * v
+    jm_tau0 = matvec(jm, tau0)
+    if lambda_law:
+        force = solve(lam_inv, (u - jdqd) - jm_tau0)
+    else:
+        force = mass * u - solve(lam_inv, jm_tau0)
+    out[:] = matvec(jac.T, force) + tau0 + bias
+    if friction:
+        out += dv * v + tc * np.tanh(v / vs)
 
 
 def hand_forces(pos, vel, target, target_vel, share, weight, stiffness, damping, out):
@@ -765,7 +808,7 @@ def compiled() -> types.SimpleNamespace:
             f = globals()[name]
             clone = types.FunctionType(f.__code__, glb, name, f.__defaults__, f.__closure__)
             clone.__doc__ = f.__doc__
-            funcs[name] = numba.njit(cache=True)(clone)
+            funcs[name] = numba.njit(cache=True, error_model="numpy")(clone)
         glb.update(funcs)
         _COMPILED = types.SimpleNamespace(**funcs, name="numba")
     return _COMPILED
