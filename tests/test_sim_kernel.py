@@ -263,3 +263,12 @@ def test_compiled_loop_equals_the_plain_loop(curi, case: str) -> None:
         assert nb.summary[key] == py.summary[key], key
     np.testing.assert_array_equal(nb.fallback, py.fallback)
     np.testing.assert_array_equal(nb.human_share, py.human_share)
+
+
+@pytest.mark.parametrize("value, plain", [("1", True), ("0", False), ("", False)])
+def test_environment_selects_the_fallback(monkeypatch, value: str, plain: bool) -> None:
+    monkeypatch.setenv("ERGOTASKS_NO_NUMBA", value)
+    if not plain and not kernel.numba_available():
+        pytest.skip("numba not available")
+    assert (kernel.active() is kernel.PLAIN) == plain
+    assert kernel.active().name == ("python" if plain else "numba")
