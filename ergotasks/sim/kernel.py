@@ -12,7 +12,7 @@ records (:func:`servo_post`). The equations are those documented in :mod:`ergota
 
 Two executions of the same source. :data:`PLAIN` holds the functions as written (plain
 Python and numpy: the fallback); :func:`compiled` returns them compiled by ``numba.njit``
-(``cache=True``: the compile, 1-3 min on a loaded 2-core machine, is paid once per machine
+(``cache=True``: the compile, about 50 s of CPU, is paid once per machine
 and version of this file; later processes load it in about a second). numba's cache notices
 changes to this file only, so every function the kernel runs is defined here.
 :func:`active` is the compiled set unless numba does not import or the environment sets
