@@ -22,7 +22,9 @@ the dynamically consistent null space (``N^T tau_0``, N^T = I - J^T Lambda J M^-
 not move the hands: that is the ``- J M^-1 tau_0`` inside the brackets. The paper's law
 (README, NOTES.md restores the qd) omits Lambda: its model error varies with the posture.
 Written for the two 7-DoF arms of CURI (left first); the caller supplies the dynamics terms
-(from pinocchio or MuJoCo) so the law has no model of its own.
+(from pinocchio or MuJoCo) so the law has no model of its own. The law of one arm is written
+once, as :func:`ergotasks.sim.kernel.arm_torque` (the simulation's compiled servo kernel runs
+it); :class:`TorqueLaw` calls it per arm.
 """
 
 from __future__ import annotations
@@ -126,13 +128,19 @@ class TorqueLaw:
             q, v: Joint positions [rad] and velocities [rad/s], ``(2 n,)``.
             bias: C(q, qd) qd + g(q), ``(2 n,)`` [N m].
         """
-        tau0 = (self.kn * (self.q_rest - q) - self.dn * v).reshape(2, self.n, 1)
-        jm_tau0 = self._jm @ tau0  # J M^-1 tau_0, (2, 6, 1)
-        if self.law == "lambda":
-            force = np.linalg.solve(self.lam_inv, (u - jdot_qd)[..., None] - jm_tau0)
-        else:
-            force = (self.mass * u)[..., None] - np.linalg.solve(self.lam_inv, jm_tau0)
-        tau = (self._jac_t @ force + tau0).reshape(-1) + bias
-        if self._friction:
-            tau += self.dv * v + self.tc * np.tanh(v / self.vs)
+        from ergotasks.sim.kernel import arm_torque  # not at import: ergotasks.sim needs us
+
+        n = self.n
+        u = np.ascontiguousarray(u, dtype=float).reshape(2, 6)
+        jdot_qd = np.ascontiguousarray(jdot_qd, dtype=float).reshape(2, 6)
+        q, v, bias = (np.ascontiguousarray(a, dtype=float).reshape(-1) for a in (q, v, bias))
+        tau = np.empty(2 * n)
+        lam = self.law == "lambda"
+        for a in range(2):
+            s = slice(a * n, (a + 1) * n)
+            arm_torque(
+                lam, self._jac[a], self._jm[a], self.lam_inv[a], u[a], jdot_qd[a], q[s], v[s],
+                bias[s], self.q_rest[s], self.kn, self.dn, self.mass[a], self.dv[s], self.tc[s],
+                self.vs, self._friction, tau[s],
+            )  # fmt: skip
         return tau
