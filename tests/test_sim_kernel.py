@@ -210,6 +210,24 @@ def test_affine_servo_law_is_not_assumed_for_other_tasks() -> None:
     assert _affine_servo_law(MPIC(p, tasks=[*paper_tasks(p), Constant(StackLayout(6))])) is None
 
 
+def test_a_user_task_with_affine_offsets_runs_in_the_affine_law(rng) -> None:
+    from ergotasks.control import MPCTask, StackLayout
+
+    class Drift(MPCTask):  # a constant offset and a pull along the reference acceleration
+        def gain(self):
+            return np.zeros((12, 24))
+
+        def offset_coefficients(self):
+            return self._coefficients(acceleration_ref=0.3, constant=np.linspace(-1.0, 1.0, 12))
+
+    p = default_mpic_params()
+    mpic = MPIC(p, tasks=[*paper_tasks(p), Drift(StackLayout(6))])
+    law, gain = _affine_servo_law(mpic)
+    x, a, f, w, fd = rng.normal(size=24), *(rng.normal(size=12) for _ in range(4))
+    want = mpic.servo_law(x, a, f, w, fd)
+    np.testing.assert_allclose(law @ np.r_[1.0, a, f, w, fd] - gain @ x, want, atol=1e-12)
+
+
 def test_noise_draws_are_the_calls_in_sequence() -> None:
     plant = PlantModel.realistic(seed=3)
     a, b = plant.sensor(), plant.sensor()

@@ -763,6 +763,13 @@ class MPIC:
         fd = self._wrench(desired_force, "desired_force")
         return self.servo_law(x0, acc, f, wr, fd).reshape(2, m)
 
+    @property
+    def servo_map(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The servo law as one affine map ``u*_0 = S [X, a_ref, f_e, F/m, F_d/m] + c``:
+        ``(S (n_u, n_x + 4 n_u), c (n_u,))`` when every task gives
+        :meth:`~ergotasks.control.tasks.MPCTask.offset_coefficients`, else None."""
+        return self._servo
+
     def servo_law(
         self, x: np.ndarray, a_ref: np.ndarray, f: np.ndarray, wrench: np.ndarray, fd: np.ndarray
     ) -> np.ndarray:

@@ -90,7 +90,7 @@ from ergotasks.control import (
     SolveStatus,
 )
 from ergotasks.control.mpic import COCARRY_GAINS
-from ergotasks.control.tasks import CouplingTask, ForceTask, ImpedanceTask, paper_tasks
+from ergotasks.control.tasks import paper_tasks
 from ergotasks.control.torque import TORQUE_LAWS, TorqueLaw
 from ergotasks.exceptions import InputError
 from ergotasks.human import HumanModel, TorsoFrame
@@ -1247,10 +1247,11 @@ def _servo_kernel(name: str | None):
 def _affine_servo_law(mpic: MPIC) -> tuple[np.ndarray, np.ndarray] | None:
     """The MPIC's 1 kHz law u*(X) = servo_law(x, a_ref, f, w, fd) as the affine map the kernel
     evaluates, ``u* = H [1, a_ref, f, w, fd] - G x``: (H (12, 49), G (12, 24)), read off
-    ``servo_law`` itself at the zero input and the unit vectors (exact: the paper's tasks are
-    linear in these, with constant gains). None if a task is not one of the paper's (its
-    offset may be anything): the loop then calls ``servo_law`` every step."""
-    if not all(type(t) in (ImpedanceTask, CouplingTask, ForceTask) for t in mpic.tasks):
+    ``servo_law`` itself at the zero input and the unit vectors (exact: the law is affine in
+    these whenever every task's offset is, :attr:`MPIC.servo_map`). None when a
+    task's offset is some other function (no ``offset_coefficients``): the loop then calls
+    ``servo_law`` every step."""
+    if mpic.servo_map is None:
         return None
     nx, nu = 24, 12
     zero_x, zero_u = np.zeros(nx), np.zeros(nu)
