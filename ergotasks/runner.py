@@ -426,8 +426,14 @@ def simulate_stage(run: ScenarioRun) -> None:
     joint-space reference is computed and reported, and its duration sets the transfer time.
     """
     from ergotasks.control import MPICParams
-    from ergotasks.sim import BoxObject, CoCarryConfig, run_cocarry
+    from ergotasks.sim import BoxObject, CoCarryConfig, kernel, run_cocarry
     from ergotasks.sim.plant import PlantModel
+
+    if kernel.numba_available() and not kernel.cache_ready():
+        run.progress(
+            f"{run.scenario.name}: compiling the simulation's servo kernel (numba; once per "
+            "machine and ergotasks version, about a minute)"
+        )
 
     sc = run.scenario
     obj, ctrl, sim, ref = sc.object, sc.controller, sc.simulation, sc.reference

@@ -4,6 +4,9 @@ against pinocchio's, the compiled functions against the same functions run as pl
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -290,3 +293,14 @@ def test_environment_selects_the_fallback(monkeypatch, value: str, plain: bool) 
         pytest.skip("numba not available")
     assert (kernel.active() is kernel.PLAIN) == plain
     assert kernel.active().name == ("python" if plain else "numba")
+
+
+@pytest.mark.skipif(not kernel.numba_available(), reason="numba not available")
+def test_cache_is_ready_after_a_compiled_run(curi) -> None:
+    pycache = Path(kernel.__file__).parent / "__pycache__"
+    if not os.access(pycache, os.W_OK):
+        pytest.skip("numba caches elsewhere when the package folder is read-only")
+    task = default_task(curi)
+    run_cocarry(curi, task.object_init, task.object_target, LOOP_CASES["realistic"],
+                servo_kernel="numba")  # fmt: skip
+    assert kernel.cache_ready()

@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import types
+from pathlib import Path
 
 import numpy as np
 
@@ -788,6 +790,20 @@ def numba_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def cache_ready() -> bool:
+    """Whether numba's cache holds an index for every kernel function at its current line
+    (next to this file, or under ``NUMBA_CACHE_DIR``): False means the next
+    :func:`compiled` call compiles (about 50 s of CPU). A heuristic for messages only: numba
+    itself decides whether an entry is stale."""
+    roots = [Path(__file__).parent / "__pycache__"]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+    found = {p.name for root in roots if root.is_dir() for p in root.rglob("kernel.*.nbi")}
+    funcs = [globals()[n] for n in _NAMES] + [_matvec_loop, _matmul_loop, _solve_loop, _inv_loop]
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    return all(f"kernel.{f.__name__}-{f.__code__.co_firstlineno}.{tag}.nbi" in found for f in funcs)
 
 
 def compiled() -> types.SimpleNamespace:
