@@ -34,7 +34,7 @@ from ergotasks.io.motive import vertical_axis
 from ergotasks.io.points import PointSet
 from ergotasks.io.recording import MARKER_NAMES
 from ergotasks.live.schema import encode_end, encode_markers
-from ergotasks.live.stream import check_url
+from ergotasks.live.stream import bind_publisher, check_url
 
 __all__ = ["NatNetNames", "bridge_natnet", "frame_points"]
 
@@ -124,27 +124,16 @@ def bridge_natnet(
         ErgotasksError: the address cannot be bound, nobody subscribed within ``wait_s``,
             the server did not answer or sent no descriptions, or the stream stalled.
     """
-    zmq = import_dependency("zmq", "ergotasks natnet")
     natnet = import_dependency("natnet", "ergotasks natnet")
     check_url(url, "--to")
     if frames is not None and frames < 1:
         raise InputError(f"--frames must be >= 1, got {frames}")
     chosen = load_marker_set(markers)
     source = f"natnet {server}:{command_port}"
-    sock = zmq.Context.instance().socket(zmq.XPUB)
-    sock.setsockopt(zmq.LINGER, 2000)
+    sock = bind_publisher(url, wait_s, log, "natnet")
     client = None
     sent = 0
     try:
-        try:
-            sock.bind(url)
-        except zmq.ZMQError as exc:
-            raise ErgotasksError(f"--to {url}: cannot bind ({exc})") from exc
-        if log:
-            log(f"natnet: waiting up to {wait_s:g} s for a subscriber on {url}")
-        if not sock.poll(int(wait_s * 1000)):
-            raise ErgotasksError(f"--to {url}: no subscriber within {wait_s:g} s")
-        sock.recv()  # the subscription
         inbox: queue.Queue = queue.Queue()
         client = natnet.NatNetClient(
             server_ip_address=server,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import re
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +42,33 @@ def _sleep_until(deadline: float) -> None:
         time.sleep(left - 1e-3 if left > 2e-3 else 0)
 
 
+def bind_publisher(url: str, wait_s: float, log: Callable[[str], None] | None, name: str) -> Any:
+    """An XPUB socket bound at ``url`` once its first subscriber has subscribed (so no
+    message is lost to ZeroMQ's slow-joiner window); ``name`` prefixes the log line.
+
+    Raises:
+        ErgotasksError: the address cannot be bound, or nobody subscribed within ``wait_s``.
+    """
+    zmq = import_dependency("zmq", f"ergotasks {name}")
+    sock = zmq.Context.instance().socket(zmq.XPUB)
+    sock.setsockopt(zmq.LINGER, 2000)
+    sock.setsockopt(zmq.SNDHWM, 100_000)
+    try:
+        try:
+            sock.bind(url)
+        except zmq.ZMQError as exc:
+            raise ErgotasksError(f"--to {url}: cannot bind ({exc})") from exc
+        if log:
+            log(f"{name}: waiting up to {wait_s:g} s for a subscriber on {url}")
+        if not sock.poll(int(wait_s * 1000)):
+            raise ErgotasksError(f"--to {url}: no subscriber within {wait_s:g} s")
+        sock.recv()  # the subscription
+    except BaseException:
+        sock.close()
+        raise
+    return sock
+
+
 def stream_recording(
     recording: Recording,
     url: str,
@@ -65,7 +93,7 @@ def stream_recording(
         InputError: bad URL, rate or frame count.
         ErgotasksError: the address cannot be bound, or nobody subscribed within ``wait_s``.
     """
-    zmq = import_dependency("zmq", "ergotasks stream")
+    import_dependency("zmq", "ergotasks stream")  # fail early when pyzmq is missing
     check_url(url, "--to")
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise InputError(f"--rate must be > 0 Hz, got {rate!r}")
@@ -75,20 +103,8 @@ def stream_recording(
     offsets = np.arange(n) / rate if rate is not None else recording.time[:n] - recording.time[0]
     if np.any(np.diff(offsets) < 0):
         raise InputError(f"{recording.source}: time_s decreases; give --rate")
-    ctx = zmq.Context.instance()
-    sock = ctx.socket(zmq.XPUB)
-    sock.setsockopt(zmq.LINGER, 2000)
-    sock.setsockopt(zmq.SNDHWM, 100_000)
+    sock = bind_publisher(url, wait_s, log, "stream")
     try:
-        try:
-            sock.bind(url)
-        except zmq.ZMQError as exc:
-            raise ErgotasksError(f"--to {url}: cannot bind ({exc})") from exc
-        if log:
-            log(f"stream: waiting up to {wait_s:g} s for a subscriber on {url}")
-        if not sock.poll(int(wait_s * 1000)):
-            raise ErgotasksError(f"--to {url}: no subscriber within {wait_s:g} s")
-        sock.recv()  # the subscription
         markers = np.stack([recording.markers[m] for m in MARKER_NAMES], axis=1)  # (N, 6, 3)
         t0 = time.perf_counter() + 0.05
         for k in range(n):
