@@ -13,6 +13,17 @@ SHARED = REPO.parent / "shared"
 DEMO_CSV = SHARED / "data" / "cocarry_demo_subject1.csv"
 DEMO_EXPECTED = SHARED / "data" / "cocarry_demo_subject1.expected.json"
 FULLBODY_CSV = SHARED / "data" / "cocarry_demo_subject1_fullbody.csv"
+#: The whole-body angle columns issue #16 names for frames.csv (the tests' spec, written
+#: independently of ergotasks.human.wholebody), then the REBA part scores.
+WHOLEBODY_ANGLE_COLUMNS = [
+    "trunk_flexion_deg",
+    "trunk_side_bending_deg",
+    "trunk_twist_deg",
+    "neck_flexion_deg",
+    "neck_side_bending_deg",
+    "knee_flexion_deg",
+]
+WHOLEBODY_SCORE_COLUMNS = ["reba_trunk", "reba_neck", "reba_legs", "reba_table_a", "reba_score"]
 
 
 def _body_geometry():

@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from ergotasks.cli import main
 from ergotasks.io.recording import MARKER_COLUMNS, read_csv, write_csv
+from tests.conftest import WHOLEBODY_ANGLE_COLUMNS, WHOLEBODY_SCORE_COLUMNS
 
 REQUIRED_COLUMNS = [
     "time_s",
@@ -182,19 +183,7 @@ def test_optimize_adds_online_columns(tmp_path: Path) -> None:
 
 # ------------------------------------------------------------------ whole-body recording
 
-WHOLEBODY_COLUMNS = [
-    "trunk_flexion_deg",
-    "trunk_side_bending_deg",
-    "trunk_twist_deg",
-    "neck_flexion_deg",
-    "neck_side_bending_deg",
-    "knee_flexion_deg",
-    "reba_trunk",
-    "reba_neck",
-    "reba_legs",
-    "reba_table_a",
-    "reba_score",
-]
+WHOLEBODY_COLUMNS = WHOLEBODY_ANGLE_COLUMNS + WHOLEBODY_SCORE_COLUMNS
 
 
 def test_fullbody_recording_adds_wholebody_columns_and_plot(assessed: Path, tmp_path: Path) -> None:

@@ -15,18 +15,11 @@ from ergotasks.io.markers import apply_marker_set, detect
 from ergotasks.io.points import PointSet
 from ergotasks.io.recording import MARKER_NAMES, read_csv, read_recording, write_csv
 from tests.bvh_export import write_bvh
-from tests.conftest import SHARED, require_shared
+from tests.conftest import FULLBODY_CSV, WHOLEBODY_ANGLE_COLUMNS, require_shared
 
-FULLBODY = SHARED / "data" / "cocarry_demo_subject1_fullbody.csv"
+FULLBODY = FULLBODY_CSV
 ANGLES = [f"q_{s}{i}" for s in "lr" for i in (1, 2, 3, 4)]
-WHOLE_BODY = [
-    "trunk_flexion_deg",
-    "trunk_side_bending_deg",
-    "trunk_twist_deg",
-    "neck_flexion_deg",
-    "neck_side_bending_deg",
-    "knee_flexion_deg",
-]
+WHOLE_BODY = WHOLEBODY_ANGLE_COLUMNS
 
 
 def _frames(path: Path, keys: list[str]) -> dict[str, np.ndarray]:
