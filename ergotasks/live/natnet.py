@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from ergotasks.exceptions import ErgotasksError, InputError, import_dependency
-from ergotasks.io.markers import MarkerSet, apply_marker_set, detect, load_marker_set
+from ergotasks.human.torso import up_vector
+from ergotasks.io.markers import apply_marker_set, detect, load_marker_set
 from ergotasks.io.motive import vertical_axis
 from ergotasks.io.points import PointSet
 from ergotasks.io.recording import MARKER_NAMES
@@ -94,12 +95,9 @@ def frame_points(frame: Any, names: NatNetNames) -> dict[str, np.ndarray]:
     return points
 
 
-def _joint_centres(
-    points: Mapping[str, np.ndarray], marker_set: MarkerSet, up: np.ndarray, source: str
-) -> dict[str, np.ndarray]:
-    one = PointSet(np.zeros(1), {k: v[None] for k, v in points.items()}, source)
-    rec = apply_marker_set(one, marker_set, up).recording
-    return {m: rec.markers[m][0] for m in MARKER_NAMES}
+def _one_frame(points: Mapping[str, np.ndarray], source: str) -> PointSet:
+    """The named positions (3,) of one frame as a one-frame :class:`PointSet`."""
+    return PointSet(np.zeros(1), {k: v[None] for k, v in points.items()}, source)
 
 
 def bridge_natnet(
@@ -169,14 +167,13 @@ def bridge_natnet(
                 ) from None
             if kind != "f":
                 continue
-            points = frame_points(item, names)
+            one = _one_frame(frame_points(item, names), source)
             if marker_set is None:
-                marker_set = detect(
-                    PointSet(np.zeros(1), {k: v[None] for k, v in points.items()}, source)
-                )
+                marker_set = detect(one)
             if vertical is None:
-                vertical = _up(vertical_axis({k: v[None] for k, v in points.items()}))
-            centres = _joint_centres(points, marker_set, vertical, source)
+                vertical = up_vector(vertical_axis(one.points))
+            rec = apply_marker_set(one, marker_set, vertical).recording
+            centres = {m: rec.markers[m][0] for m in MARKER_NAMES}
             stamp = item.suffix.timestamp
             sock.send(
                 encode_markers(
@@ -197,12 +194,6 @@ def bridge_natnet(
     if log:
         log(f"natnet: sent {sent} frames")
     return sent
-
-
-def _up(axis: str) -> np.ndarray:
-    from ergotasks.human.torso import up_vector
-
-    return up_vector(axis)
 
 
 def _descriptions(inbox: queue.Queue, wait_s: float, server: str) -> NatNetNames:
