@@ -781,6 +781,10 @@ def inv(a):
     return np.linalg.inv(a)
 
 
+#: The loop versions the compiled set runs in place of numpy's small dense operations.
+_LOOPS = {"matvec": _matvec_loop, "matmul": _matmul_loop, "solve": _solve_loop, "inv": _inv_loop}
+
+
 def numba_available() -> bool:
     """True if numba imports and ``ERGOTASKS_NO_NUMBA`` is not set (to anything but 0)."""
     if os.environ.get("ERGOTASKS_NO_NUMBA", "0") not in ("", "0"):
@@ -801,7 +805,7 @@ def cache_ready() -> bool:
     if os.environ.get("NUMBA_CACHE_DIR"):
         roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
     found = {p.name for root in roots if root.is_dir() for p in root.rglob("kernel.*.nbi")}
-    funcs = [globals()[n] for n in _NAMES] + [_matvec_loop, _matmul_loop, _solve_loop, _inv_loop]
+    funcs = [globals()[n] for n in _NAMES] + list(_LOOPS.values())
     tag = f"py{sys.version_info.major}{sys.version_info.minor}"
     return all(f"kernel.{f.__name__}-{f.__code__.co_firstlineno}.{tag}.nbi" in found for f in funcs)
 
@@ -814,11 +818,10 @@ def compiled() -> types.SimpleNamespace:
         import numba
 
         glb = dict(globals())
+        divides = ("solve", "inv")  # numpy's error model: a zero pivot gives inf, not a raise
         funcs = {
-            "matvec": numba.njit(cache=True)(_matvec_loop),
-            "matmul": numba.njit(cache=True)(_matmul_loop),
-            "solve": numba.njit(cache=True, error_model="numpy")(_solve_loop),
-            "inv": numba.njit(cache=True, error_model="numpy")(_inv_loop),
+            name: numba.njit(cache=True, **({"error_model": "numpy"} if name in divides else {}))(f)
+            for name, f in _LOOPS.items()
         }
         for name in _NAMES:
             f = globals()[name]
